@@ -1,1 +1,24 @@
-"""pss_opt."""
+"""pss_opt: planning-space shift through learned contact modes.
+
+>>> import pss_opt as pss
+>>> problem = pss.load_problem("case1")
+>>> world = problem.make_world(seed=0)
+"""
+
+from .errors import (
+    InvalidInputError,
+    ProblemFileError,
+    PssError,
+    SchemaFileError,
+    SolverError,
+    UnknownNameError,
+    UnreachableTargetError,
+)
+from .problem import Problem, load_problem, problem_names
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PssError", "InvalidInputError", "ProblemFileError", "UnknownNameError", "SolverError",
+    "UnreachableTargetError", "SchemaFileError", "Problem", "load_problem", "problem_names",
+]

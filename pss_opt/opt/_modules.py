@@ -1,3 +1,6 @@
-"""Import every problem module so that its backends register (lazy packages inside)."""
+"""Import every problem module so that its backends register (packages load lazily inside)."""
 
-from . import contour, ellipsoid, keep_step, svm  # noqa: F401
+import importlib
+
+for _name in ("svm", "contour", "ellipsoid", "keep_step"):
+    importlib.import_module(f"{__package__}.{_name}")

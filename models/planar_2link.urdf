@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<!-- Planar 2-revolute arm: joints about z, links along x. Link lengths live here and only here. -->
+<robot name="planar_2link">
+  <link name="base"/>
+  <link name="link1">
+    <inertial><origin xyz="0.4 0 0"/><mass value="1.0"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.0533333" iyz="0" izz="0.0533333"/></inertial>
+  </link>
+  <joint name="joint1" type="revolute">
+    <parent link="base"/><child link="link1"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3.14159265" upper="3.14159265" effort="10" velocity="1"/>
+  </joint>
+  <link name="link2">
+    <inertial><origin xyz="0.4 0 0"/><mass value="1.0"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.0533333" iyz="0" izz="0.0533333"/></inertial>
+  </link>
+  <joint name="joint2" type="revolute">
+    <parent link="link1"/><child link="link2"/>
+    <origin xyz="0.8 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3.14159265" upper="3.14159265" effort="10" velocity="1"/>
+  </joint>
+  <link name="tip"/>
+  <joint name="tip_joint" type="fixed">
+    <parent link="link2"/><child link="tip"/>
+    <origin xyz="0.8 0 0" rpy="0 0 0"/>
+  </joint>
+</robot>

@@ -1,0 +1,33 @@
+"""The pss-opt command."""
+
+import subprocess
+import sys
+
+import pytest
+
+from pss_opt.cli import main
+
+
+def test_show_all_writes_one_figure_per_problem(tmp_path):
+    assert main(["show", "all", "--out", str(tmp_path)]) == 0
+    for name in ("case1", "case2", "case3"):
+        png = tmp_path / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert png.stat().st_size > 10_000
+
+
+def test_show_one_to_a_file(tmp_path):
+    out = tmp_path / "c1.png"
+    assert main(["show", "case1", "--out", str(out)]) == 0
+    assert out.exists()
+
+
+@pytest.mark.parametrize("argv,words", [(["show", "case9"], "unknown problem 'case9'"),
+                                        (["show", "/nonexistent/x.toml"], "does not exist")])
+def test_user_errors_print_one_line_and_exit_2(argv, words):
+    proc = subprocess.run([sys.executable, "-m", "pss_opt.cli", *argv], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0]
