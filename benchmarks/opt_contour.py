@@ -102,9 +102,6 @@ def run(repeats: int = 30) -> list[dict]:
 
 
 if __name__ == "__main__":
-    rows = run()
-    print(f"{'problem':8} {'instance':28} {'solver':9} {'median_ms':>10} {'objective':>14} "
-          f"{'status':8}  note")
-    for r in rows:
-        print(f"{r['problem']:8} {r['instance']:28} {r['solver']:9} {r['median_ms']:10.2f} "
-              f"{r['objective']:14.8g} {r['status']:8}  {r['note']}")
+    from _table import print_table
+
+    print_table(run())

@@ -78,12 +78,7 @@ def run(repeats: int = 21) -> list[dict]:
     return rows
 
 
-def _print(rows: list[dict]) -> None:
-    print(f"{'instance':<12} {'solver':<28} {'median ms':>10} {'volume':>14} {'status':<9} note")
-    for r in rows:
-        print(f"{r['instance']:<12} {r['solver']:<28} {r['median_ms']:>10.3f} "
-              f"{r['objective']:>14.8e} {r['status']:<9} {r['note']}")
-
-
 if __name__ == "__main__":
-    _print(run())
+    from _table import print_table
+
+    print_table(run())

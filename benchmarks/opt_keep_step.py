@@ -101,14 +101,7 @@ def run(repeats: int = 2000) -> list[dict]:
     return table
 
 
-def main() -> None:
-    rows = run()
-    print(f"{'instance':<30} {'solver':<9} {'median µs':>10} {'objective':>11}  "
-          f"{'status':<9} note")
-    for row in rows:
-        print(f"{row['instance']:<30} {row['solver']:<9} {row['median_ms'] * 1e3:>10.1f} "
-              f"{row['objective']:>11.4g}  {row['status']:<9} {row['note']}")
-
-
 if __name__ == "__main__":
-    main()
+    from _table import print_table
+
+    print_table(run(), unit="µs")

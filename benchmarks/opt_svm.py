@@ -86,9 +86,6 @@ def run(repeats: int = 7) -> list[dict]:
 
 
 if __name__ == "__main__":
-    table = run()
-    print(f"{'instance':<34} {'solver':<28} {'median_ms':>10} {'objective':>14} "
-          f"{'status':<8} note")
-    for row in table:
-        print(f"{row['instance']:<34} {row['solver']:<28} {row['median_ms']:>10.2f} "
-              f"{row['objective']:>14.6f} {row['status']:<8} {row['note']}")
+    from _table import print_table
+
+    print_table(run())
