@@ -208,4 +208,5 @@ def test_learn_imports_nothing_from_world_or_problem():
             parts = name.split(".")
             assert parts[:2] not in (["pss_opt", "world"], ["pss_opt", "problem"]), \
                 f"{path.name} imports {name}"
-        assert "pss_opt.opt._base" in _imported_modules(path, "pss_opt.learn")
+    # The parser resolves relative imports (else the check above would test nothing).
+    assert "pss_opt.opt._base" in _imported_modules(learn / "modes.py", "pss_opt.learn")
