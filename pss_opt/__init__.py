@@ -14,6 +14,7 @@ from .errors import (
     UnknownNameError,
     UnreachableTargetError,
 )
+from .learn import BodySchema  # ``pss_opt.learn`` is the subpackage, callable as learn()
 from .problem import Problem, load_problem, problem_names
 
 __version__ = "0.1.0"
@@ -21,4 +22,5 @@ __version__ = "0.1.0"
 __all__ = [
     "PssError", "InvalidInputError", "ProblemFileError", "UnknownNameError", "SolverError",
     "UnreachableTargetError", "SchemaFileError", "Problem", "load_problem", "problem_names",
+    "learn", "BodySchema",
 ]

@@ -225,7 +225,12 @@ def _group_variables(ratio: np.ndarray, min_count: int, separation: float):
     alone = strong.T @ (r <= 0.25).astype(np.int64)
     with np.errstate(divide="ignore", invalid="ignore"):
         apart = np.where(alone + both > 0, alone / (alone + both), 1.0)
-    same = (both >= min_count) & (apart <= separation) & (apart.T <= separation)
+    # A driver moves whenever what it drives moves, not the other way round: a clear
+    # asymmetry separates them even when the driven body moves in most steps (a tool
+    # stuck to the hand for most of the exploration).
+    low, high = np.minimum(apart, apart.T), np.maximum(apart, apart.T)
+    driven = (high >= 0.05) & (low <= 0.2 * high) & (np.maximum(alone, alone.T) >= 10 * min_count)
+    same = (both >= min_count) & (high <= separation) & ~driven
     n, labels = connected_components(same, directed=False)
     groups = [tuple(int(a) for a in active[labels == c]) for c in range(n)]
     return groups, static

@@ -1,0 +1,31 @@
+"""Learning the body schema from θ, actions and observations alone (paper section 3).
+
+``learn(problem, seed=...)`` runs the problem's exploration schedule on its world and
+fits, stage by stage: groups and modes (3.2), motion maps (3.4), mode boundaries and their
+curves (3.3, 3.5) and reachable regions (3.6). Nothing here reads observation names,
+object types or shapes, and nothing imports :mod:`pss_opt.world` or :mod:`pss_opt.problem`:
+the problem object is used only for its schedule and to build the world.
+"""
+
+import sys
+import types
+
+from .log import ExplorationLog
+from .modes import ModeStructure, Transition, find_modes
+from .motion_map import MotionMap
+from .pipeline import fit_schema, learn
+from .schema import BodySchema, GroupMap
+
+__all__ = ["learn", "fit_schema", "BodySchema", "GroupMap", "ExplorationLog", "ModeStructure",
+           "Transition", "find_modes", "MotionMap"]
+
+
+class _CallableModule(types.ModuleType):
+    """``pss_opt.learn`` is both this subpackage and, called, :func:`learn` (the public
+    contract ``pss.learn(problem, seed=0)``) without hiding the subpackage's modules."""
+
+    def __call__(self, problem, *, seed: int = 0, progress: bool = True) -> BodySchema:
+        return learn(problem, seed=seed, progress=progress)
+
+
+sys.modules[__name__].__class__ = _CallableModule

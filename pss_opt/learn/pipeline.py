@@ -1,0 +1,84 @@
+"""``learn``: run the exploration schedule, then fit every part of the body schema."""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from .explore import Recorder, babble, explore
+from .log import ExplorationLog
+from .modes import find_modes
+from .motion_map import MotionMap
+from .schema import BodySchema, GroupMap
+
+__all__ = ["learn", "fit_schema"]
+
+
+def learn(problem, *, seed: int = 0, progress: bool = True) -> BodySchema:
+    """Explore ``problem``'s world with its schedule and learn a :class:`BodySchema`.
+
+    Parameters
+    ----------
+    problem : a loaded problem (``pss_opt.load_problem``); only its ``schedule`` and
+        ``make_world`` are used.
+    seed : seeds the world (observation permutation, start poses, noise) and exploration.
+    progress : show a progress bar over exploration steps (only on a terminal).
+    """
+    start = time.perf_counter()
+    world = problem.make_world(seed=seed)
+    lower, upper = np.asarray(world.arm.lower), np.asarray(world.arm.upper)
+    rng = np.random.default_rng([seed, 7])
+    rec = Recorder(world, total=sum(s.steps for s in problem.schedule), progress=progress)
+    try:
+        for index, stage in enumerate(problem.schedule):
+            if stage.kind == "babble":
+                babble(rec, steps=stage.steps, reset_interval=stage.reset_interval, stage=index,
+                       rng=rng, lower=lower, upper=upper, max_step=world.max_step)
+            else:
+                explore(rec, steps=stage.steps,
+                        reset_interval=stage.reset_interval, depth=stage.depth, stage=index,
+                        rng=rng, lower=lower, upper=upper, max_step=world.max_step)
+    finally:
+        rec.close()
+    explored = time.perf_counter()
+    schema = fit_schema(rec.log(), seed=seed)
+    info = dict(schema.info, explore_s=explored - start, fit_s=time.perf_counter() - explored)
+    return BodySchema(**{**schema.__dict__, "info": info})
+
+
+def fit_schema(log: ExplorationLog, *, seed: int = 0) -> BodySchema:
+    """Fit groups, modes, motion maps, boundaries and reachable regions to a log."""
+    modes = find_modes(log.y, log.starts)
+    hand = list(modes.groups[0])
+    kinematics = MotionMap(method="local-linear").fit(log.theta, log.y[:, hand])
+    maps = []
+    pairs = sorted({(c[n], c[n + 1]) for c in modes.modes for n in range(len(c) - 1)})
+    for cause, effect in pairs:
+        mask = modes.in_contact(cause, effect)
+        if np.count_nonzero(mask) <= len(modes.groups[cause]) + 1:
+            warnings.warn(f"too few samples of group {cause} driving group {effect} "
+                          f"({np.count_nonzero(mask)}) for a motion map", RuntimeWarning,
+                          stacklevel=2)
+            continue
+        maps.append(GroupMap(cause, effect, MotionMap().fit(
+            log.y[mask][:, list(modes.groups[cause])], log.y[mask][:, list(modes.groups[effect])])))
+    boundaries, reachable = _boundaries_and_regions(log, modes)
+    return BodySchema(observation_dim=log.y.shape[1], n_joints=log.theta.shape[1], seed=seed,
+                      log=log, modes=modes, kinematics=kinematics, motion_maps=tuple(maps),
+                      boundaries=boundaries, reachable=reachable,
+                      info={"exploration_steps": log.steps})
+
+
+def _boundaries_and_regions(log, modes):
+    try:
+        from .boundary import fit_boundaries
+    except ImportError:  # pragma: no cover - the module lands with issue 4
+        return (), None
+    boundaries = fit_boundaries(log, modes)
+    try:
+        from .reachable import fit_reachable
+    except ImportError:  # pragma: no cover
+        return boundaries, None
+    return boundaries, fit_reachable(log, modes, boundaries)
