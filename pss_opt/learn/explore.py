@@ -32,7 +32,7 @@ from .log import ExplorationLog
 from .modes import ModeStructure, find_modes
 from .motion_map import MotionMap
 
-__all__ = ["Recorder", "babble", "explore", "Experience"]
+__all__ = ["Recorder", "babble", "explore", "Experience", "kinematics_map"]
 
 
 class Recorder:
@@ -99,6 +99,18 @@ def babble(rec: Recorder, *, steps: int, reset_interval: int, stage: int,
         rec.step(delta * min(1.0, max_step / max(np.abs(delta).max(), 1e-12)), stage)
 
 
+def kinematics_map(log: ExplorationLog, hand) -> MotionMap:
+    """G_{θ,hand} with local-linear inverse steps and a kernel width of one control step.
+
+    The width is the median largest joint step |Δθ| of the log: the babbling paths lie
+    about that far apart, so the local fits stay local (Scott's rule gives ~3× wider and
+    a 5× larger forward error on case 2).
+    """
+    steps = np.abs(log.action[~log.starts]).max(axis=1)
+    width = float(np.median(steps[steps > 0])) if np.any(steps > 0) else None
+    return MotionMap(method="local-linear", sigma1=width).fit(log.theta, log.y[:, hand])
+
+
 @dataclass(frozen=True, eq=False)
 class Experience:
     """What exploration so far says about reaching chains: modes, the learned inverse
@@ -115,7 +127,7 @@ class Experience:
     def from_log(cls, log: ExplorationLog) -> Experience:
         modes = find_modes(log.y, log.starts)
         hand = list(modes.groups[0])
-        ik = MotionMap(method="local-linear").fit(log.theta, log.y[:, hand])
+        ik = kinematics_map(log, hand)
         maps = {}
         for chain in modes.modes:
             for cause, effect in zip(chain[:-1], chain[1:]):
@@ -174,10 +186,14 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
         hand = list(experience.modes.groups[0])
         others = np.setdiff1d(np.arange(len(y)), hand)
         log_y = experience.log.y
-        # A recorded onset whose episode started most like this one (object starts vary).
-        start_gap = [np.linalg.norm(log_y[s, others] - y[others]) for s, _, _ in onsets]
-        nearest = np.argsort(start_gap, kind="stable")[:3]
-        first, onset, chain = onsets[int(rng.choice(nearest))]
+        # A recorded onset whose episode started like this one (object starts vary), of
+        # those one reached by a short hand path.
+        gap = np.array([np.linalg.norm(log_y[s, others] - y[others]) for s, _, _ in onsets])
+        length = np.array([np.linalg.norm(np.diff(log_y[s:t + 1][:, hand], axis=0),
+                                          axis=1).sum() for s, t, _ in onsets])
+        similar = np.flatnonzero(gap <= gap.min() + 0.05)
+        shortest = similar[np.argsort(length[similar], kind="stable")[:3]]
+        first, onset, chain = onsets[int(rng.choice(shortest))]
         used = _follow(rec, experience, log_y[first:onset + 1][:, hand], budget, stage,
                        max_step, hand)
         tip = list(experience.modes.groups[chain[-1]])
@@ -201,16 +217,16 @@ def _waypoints(path: np.ndarray, spacing: float, approach: int) -> np.ndarray:
     return np.array(kept + list(path[-approach:]))
 
 
-def _follow(rec, experience, path, budget, stage, max_step, hand, *, fast: float = 0.05,
+def _follow(rec, experience, path, budget, stage, max_step, hand, *, fast: float = 0.06,
             slow: float = 0.02, approach: int = 4) -> int:
     """Follow a recorded hand path with the learned inverse kinematics: quickly through
     its thinned waypoints, slowly along its last ``approach`` samples."""
     ik = experience.inverse_kinematics
-    points = _waypoints(path, 0.1, approach)
+    points = _waypoints(path, 0.2, approach)
     used, y = 0, rec.last_y
     for n, waypoint in enumerate(points):
         speed = slow if n >= len(points) - approach else fast
-        for _ in range(8):
+        for _ in range(5):
             if used >= budget - 1:
                 return used
             error = waypoint - y[hand]

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from .explore import Recorder, babble, explore
+from .explore import Recorder, babble, explore, kinematics_map
 from .log import ExplorationLog
 from .modes import find_modes
 from .motion_map import MotionMap
@@ -52,7 +52,7 @@ def fit_schema(log: ExplorationLog, *, seed: int = 0) -> BodySchema:
     """Fit groups, modes, motion maps, boundaries and reachable regions to a log."""
     modes = find_modes(log.y, log.starts)
     hand = list(modes.groups[0])
-    kinematics = MotionMap(method="local-linear").fit(log.theta, log.y[:, hand])
+    kinematics = kinematics_map(log, hand)
     maps = []
     pairs = sorted({(c[n], c[n + 1]) for c in modes.modes for n in range(len(c) - 1)})
     for cause, effect in pairs:
