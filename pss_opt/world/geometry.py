@@ -37,6 +37,15 @@ def _make_shapes(spec: ShapeSpec, body, radius: float = 0.0):
     return [pymunk.Poly(body, handle), pymunk.Poly(body, hook)]
 
 
+def _min_width(vertices: np.ndarray) -> float:
+    """Smallest width of a convex polygon: over its edges, the farthest vertex from the
+    edge's line."""
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    normals = np.c_[-edges[:, 1], edges[:, 0]] / np.linalg.norm(edges, axis=1)[:, None]
+    return float(np.min(np.abs((vertices[None] - vertices[:, None]) @ normals[..., None]
+                               ).max(axis=1)))
+
+
 class Body:
     """One rigid body in the plane: a pose ``(x, y, angle)`` and its pymunk shapes."""
 
@@ -56,6 +65,9 @@ class Body:
         else:
             verts = np.array([v for s in self.shapes for v in s.get_vertices()])
             self.bound = float(np.linalg.norm(verts, axis=1).max())
+        self.width = 2 * spec.radius if spec.kind == "circle" else min(
+            _min_width(np.array([tuple(v) for v in shape.get_vertices()]))
+            for shape in self.shapes)
         self.local_vertices = (np.zeros((1, 2)) if spec.kind == "circle" else
                                np.array([tuple(v) for s in self.shapes for v in s.get_vertices()]))
 

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
 __all__ = ["World"]
 
-_SUBSTEP = 0.01  # max displacement of any moving point per sub-step near objects, m
+_SUBSTEP = 0.05  # max displacement of any moving point per sub-step near objects, m
 _MAX_PASSES = 20
 
 
@@ -67,7 +67,6 @@ class World:
             len(problem.observation_names))
         self.observation_names = tuple(problem.observation_names[i] for i in self.permutation)
         self._slices = self._coordinate_slices()
-        self._feature = min(min(2 * b.bound for b in self._objects), 2 * problem.hand.radius)
         self.reset(seed=self.seed)
 
     # -- public API ----------------------------------------------------------------------
@@ -223,7 +222,8 @@ class World:
         return slices
 
     def _substeps(self, u: np.ndarray) -> int:
-        """One step in free space; sub-steps of ≤ ``_SUBSTEP`` when near an object."""
+        """One step in free space; near objects, sub-steps short enough that no moving
+        point travels more than half the thinnest width involved (no tunnelling)."""
         lever = self.arm.reach + (self._attached[0].bound * 2 if self._attached else 0.0)
         sweep = float(np.abs(u).sum()) * lever
         movers = [self._attached[0]] if self._attached else [self._hand]
@@ -231,7 +231,8 @@ class World:
                         for m in movers for b in self._objects if b is not m)
         if clearance > sweep + 1e-6:
             return 1
-        return max(1, int(np.ceil(sweep / min(_SUBSTEP, 0.5 * self._feature))))
+        width = min(b.width for b in (*movers, *self._objects))
+        return max(1, int(np.ceil(sweep / min(_SUBSTEP, 0.5 * width))))
 
     def _move_chain(self, hand: np.ndarray) -> None:
         self._hand.set_pose([*hand, 0.0])
