@@ -14,6 +14,7 @@ from .errors import (
     UnknownNameError,
     UnreachableTargetError,
 )
+from . import validate
 from .learn import BodySchema  # ``pss_opt.learn`` is the subpackage, callable as learn()
 from .problem import Problem, load_problem, problem_names
 
@@ -22,5 +23,5 @@ __version__ = "0.1.0"
 __all__ = [
     "PssError", "InvalidInputError", "ProblemFileError", "UnknownNameError", "SolverError",
     "UnreachableTargetError", "SchemaFileError", "Problem", "load_problem", "problem_names",
-    "learn", "BodySchema",
+    "learn", "BodySchema", "validate",
 ]

@@ -28,6 +28,35 @@ def _show(args) -> None:
         print(f"{problem.name}: wrote {path}")
 
 
+def _problem_or_exit(name: str):
+    from .problem import load_problem
+
+    return load_problem(name)
+
+
+def _learn(args) -> None:
+    from .learn import learn
+
+    problem = _problem_or_exit(args.problem)
+    schema = learn(problem, seed=args.seed, progress=not args.quiet)
+    out = Path(args.out or f"{problem.name}.schema")
+    schema.save(out)
+    modes = schema.modes
+    print(f"{problem.name}: {schema.exploration_steps} exploration steps, "
+          f"{len(modes.groups)} groups {list(modes.groups)}, {len(modes.modes)} modes "
+          f"{list(modes.modes)}, {len(schema.boundaries)} boundaries; wrote {out}")
+
+
+def _validate_kinematics(args) -> None:
+    from .learn import BodySchema, learn
+    from .validate import kinematics
+
+    problem = _problem_or_exit(args.problem)
+    schema = (BodySchema.load(args.schema) if args.schema
+              else learn(problem, seed=args.seed, progress=not args.quiet))
+    print(kinematics(schema, problem, n=args.n, seed=args.seed))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pss-opt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -36,6 +65,22 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--out", help="output file, or folder for 'all' (default: <name>.png)")
     show.add_argument("--seed", type=int, default=0)
     show.set_defaults(func=_show)
+
+    learn = sub.add_parser("learn", help="explore a problem's world and save the learned schema")
+    learn.add_argument("problem", help="a problem name in problems/ or a TOML path")
+    learn.add_argument("--seed", type=int, default=0)
+    learn.add_argument("--out", help="schema file to write (default: <name>.schema)")
+    learn.add_argument("--quiet", action="store_true", help="no progress bar")
+    learn.set_defaults(func=_learn)
+
+    check = sub.add_parser("validate-kinematics",
+                           help="learned θ ↔ hand maps against Pinocchio's kinematics")
+    check.add_argument("problem", help="a problem name in problems/ or a TOML path")
+    check.add_argument("--schema", help="a saved schema (default: learn one now)")
+    check.add_argument("--seed", type=int, default=0)
+    check.add_argument("-n", type=int, default=1000, help="random configurations to test")
+    check.add_argument("--quiet", action="store_true", help="no progress bar")
+    check.set_defaults(func=_validate_kinematics)
     return parser
 
 

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw_world", "save_world_figure"]
+__all__ = ["draw_world", "save_world_figure", "plot_boundary", "plot_regions",
+           "save_schema_figures"]
 
 
 def _outline(spec, pose, n: int = 48) -> list[np.ndarray]:
@@ -84,3 +85,127 @@ def save_world_figure(world, path: str | Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _label(names, idx) -> str:
+    return ", ".join(names[i] if names is not None else f"y[{i}]" for i in idx)
+
+
+def plot_boundary(boundary, *, level: int = 0, ax=None, names=None, grid: int = 160):
+    """A mode boundary like the paper's Fig. 16–17 and 22: samples just before (o) and
+    just after (x) contact near one level of y^(ℓ), the SVM's F_ij = 0, and the fitted
+    curve z_ij(s) with its nodes. Needs a 2-D cause group y^(k)."""
+    import matplotlib.pyplot as plt
+
+    if len(boundary.cause_idx) != 2:
+        raise ValueError("plot_boundary draws boundaries whose cause group is 2-D")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4.5, 4))
+    lvl = np.asarray(boundary.levels[level], float)
+    k = len(boundary.cause_idx)
+    levels = np.asarray(boundary.levels, float)
+
+    def near(X):  # the samples whose y^(ℓ) is nearest this level
+        return np.argmin(np.linalg.norm(X[:, None, k:] - levels[None], axis=2), axis=1) == level
+
+    before, after = boundary.before[near(boundary.before)], boundary.after[near(boundary.after)]
+    if len(before) + len(after) == 0:
+        before, after = boundary.before, boundary.after
+    ax.plot(before[:, 0], before[:, 1], "o", mfc="none", color="tab:blue", ms=4,
+            label="just before contact")
+    ax.plot(after[:, 0], after[:, 1], "x", color="tab:red", ms=4, label="just after")
+    pts = np.vstack([before[:, :k], after[:, :k]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.15 * (hi - lo) + 1e-3
+    gx, gy = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], grid),
+                         np.linspace(lo[1] - pad[1], hi[1] + pad[1], grid))
+    X = np.column_stack([gx.ravel(), gy.ravel(), np.tile(lvl, (gx.size, 1))])
+    F = boundary.value(X).reshape(gx.shape)
+    ax.contour(gx, gy, F, levels=[0.0], colors="k", linewidths=1)
+    if boundary.curves:
+        curve = boundary.curves[level]
+        s = np.linspace(0, curve.s_max, 200)
+        z = curve.z(s)
+        ax.plot(z[:, 0], z[:, 1], "-", color="tab:green", lw=2, label="z(s)")
+        nodes = getattr(curve, "nodes", None)
+        if nodes is not None:
+            ax.plot(nodes[:, 0], nodes[:, 1], "s", color="tab:green", ms=5)
+    ax.set_xlabel(_label(names, boundary.cause_idx[:1]))
+    ax.set_ylabel(_label(names, boundary.cause_idx[1:]))
+    ax.set_title(f"boundary {boundary.source}→{boundary.target} at "
+                 f"{_label(names, boundary.effect_idx)} = {np.round(lvl, 3).tolist()}",
+                 fontsize=9)
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best")
+    return ax
+
+
+def _ellipse_outline(ellipsoid, n: int = 100) -> np.ndarray:
+    t = np.linspace(0, 2 * np.pi, n)
+    w, V = np.linalg.eigh(np.asarray(ellipsoid.shape))
+    circle = np.c_[np.cos(t), np.sin(t)]
+    return ellipsoid.center + (circle / np.sqrt(w)) @ V.T
+
+
+def plot_regions(regions, family: int = 0, *, ax=None, names=None, interpolate: int = 7):
+    """Reachable regions like the paper's Fig. 23–25: each fitted minimum-volume ellipse
+    of one family with its samples, and (dashed) the interpolated φ̄(s) over its s range."""
+    import matplotlib.pyplot as plt
+
+    fam = regions.families[family]
+    if fam.dim != 2:
+        raise ValueError("plot_regions draws 2-D reachable regions")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4.5, 4))
+    colours = plt.cm.viridis(np.linspace(0, 1, len(fam.ellipsoids)))
+    for colour, db, ell, s in zip(colours, fam.databases, fam.ellipsoids, fam.s):
+        pts = regions.databases[db].points
+        ax.plot(pts[:, 0], pts[:, 1], ".", color=colour, ms=3)
+        outline = _ellipse_outline(ell)
+        ax.plot(outline[:, 0], outline[:, 1], "-", color=colour, lw=1.5, label=f"s = {s:.2f}")
+    for s in np.linspace(*fam.s_range, interpolate):
+        outline = _ellipse_outline(fam.ellipsoid(s))
+        ax.plot(outline[:, 0], outline[:, 1], "--", color="0.5", lw=0.7)
+    idx = regions.groups[fam.group]
+    ax.set_xlabel(_label(names, idx[:1]))
+    ax.set_ylabel(_label(names, idx[1:]))
+    ax.set_title(f"reachable regions via modes {list(fam.sequence)} (dashed: φ̄(s))",
+                 fontsize=9)
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best")
+    return ax
+
+
+def save_schema_figures(schema, out_dir: str | Path, *, names=None) -> list[Path]:
+    """Write every 2-D boundary (each level) and reachable-region family as PNG files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for boundary in schema.boundaries:
+        if len(boundary.cause_idx) != 2:
+            continue
+        for level in range(len(boundary.levels)):
+            fig, ax = plt.subplots(figsize=(4.5, 4))
+            plot_boundary(boundary, level=level, ax=ax, names=names)
+            path = out / f"boundary_{boundary.source}_{boundary.target}_level{level}.png"
+            fig.tight_layout()
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    regions = schema.reachable
+    for n, fam in enumerate(() if regions is None else regions.families):
+        if fam.dim != 2:
+            continue
+        fig, ax = plt.subplots(figsize=(4.5, 4))
+        plot_regions(regions, n, ax=ax, names=names)
+        path = out / f"regions_{'-'.join(map(str, fam.sequence))}_{n}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
