@@ -5,6 +5,7 @@
 >>> world = problem.make_world(seed=0)
 """
 
+from . import validate
 from .errors import (
     InvalidInputError,
     ProblemFileError,
@@ -14,7 +15,6 @@ from .errors import (
     UnknownNameError,
     UnreachableTargetError,
 )
-from . import validate
 from .learn import BodySchema  # ``pss_opt.learn`` is the subpackage, callable as learn()
 from .problem import Problem, load_problem, problem_names
 

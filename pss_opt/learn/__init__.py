@@ -10,6 +10,7 @@ the problem object is used only for its schedule and to build the world.
 import sys
 import types
 
+from .boundary import BoundaryWarning, ModeBoundary, PolylineCurve, fit_boundaries
 from .log import ExplorationLog
 from .modes import ModeStructure, Transition, find_modes
 from .motion_map import MotionMap
@@ -17,7 +18,8 @@ from .pipeline import fit_schema, learn
 from .schema import BodySchema, GroupMap
 
 __all__ = ["learn", "fit_schema", "BodySchema", "GroupMap", "ExplorationLog", "ModeStructure",
-           "Transition", "find_modes", "MotionMap"]
+           "Transition", "find_modes", "MotionMap", "fit_boundaries", "ModeBoundary",
+           "PolylineCurve", "BoundaryWarning"]
 
 
 class _CallableModule(types.ModuleType):

@@ -1,0 +1,520 @@
+"""Mode boundaries F_ij (paper 3.3, Eq. 3.8–3.12) and their curves z_ij(s) (paper 3.5).
+
+For every observed contact onset i → j, where mode j's chain is mode i's chain plus one
+group (I_C^(i) ⊂ I_C^(j)), k = T(i) is the *cause* group and ℓ = T(j) the *effect*
+group. The boundary lives in x = [y^(k); y^(ℓ)] (raw observation units). B_ij (Eq. 3.8)
+holds the configurations just before (B^0, mode i, label +1) and just after (B^1, mode j,
+label −1) each onset; a Gaussian-kernel SVM (:func:`pss_opt.opt.fit_svm`) gives F_ij,
+positive in mode i.
+
+Decisions where the paper is silent:
+
+- Contact breaks j → i are used too, with the labels swapped: the sample before a break
+  is in contact (B^1), the one after it is free (B^0). Both sides of a break are as
+  close to the contact surface as those of an onset, and they double the data.
+  Transitions that add or drop several groups at once (hand → box → ball in one step)
+  belong to no single boundary and are not used. A sample shared by two events (a
+  one-step contact is an onset and a break) counts once per event.
+- No per-coordinate scaling: x stays in raw units, so F and ∂F/∂x are in raw units and
+  the kernel is isotropic as in Eq. 3.9. Standardising each coordinate would distort the
+  contact geometry whenever an object barely moves at contact (case 2's ball starts at
+  one place, so its coordinates would be stretched many times). The default kernel width
+  is the data scale, σ_s = sqrt(tr Cov(B_ij)) (the RMS distance of the samples from their
+  centroid; scikit-learn's ``gamma="scale"`` is the same idea).
+- Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
+  diameter ``level_width`` (default σ_s / 4); every cluster of at least
+  ``min_level_events`` events gives one level, the median y^(ℓ) of its events. An object
+  that always starts at one place gives one level; one that starts anywhere in a range
+  gives several, about ``level_width`` apart.
+- Curves (section 3.5), one per level. The in-contact samples of the level's events are
+  first projected onto the slice F([y^(k); y_(b)]) = 0 by Newton steps along ∇F, so that
+  samples observed at a slightly different y^(ℓ) lie on this level's boundary.
+
+  * dim y^(k) = 2: the projected samples are ordered by angle around their centroid, cut
+    at the widest angular gap, and L nodes are spaced evenly along them by arc length;
+    :func:`pss_opt.opt.fit_contour` then moves the interior nodes onto F = 0 (the
+    initialisation decides the local minimum: it follows the data, never a straight line
+    across flat regions of F). The end nodes are the extreme observed samples, which is
+    where section 3.5's extension takes them; fit_contour's ``data=`` rule is not used
+    because on boundaries observed all around (case 2's ball) the sample furthest along
+    an end tangent lies on the far side of the loop.
+  * dim y^(k) = 1: the boundary slice is a point (the median of the projected samples);
+    its curve has one node and s = 0.
+  * dim y^(k) ≥ 3 (the paper gives no curve; e.g. an L tool's pose touching a ball): a
+    :class:`PolylineCurve` through the projected samples ordered along their first
+    principal axis (moving-averaged, L nodes by arc length, projected again): s indexes
+    the observed contacts along their main direction of spread.
+
+  Curves start at the end whose coordinates have the smaller sum, a rule that does not
+  depend on the order of the observation variables.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InvalidInputError, SolverError
+from ..opt import BoundaryCurve, KernelSVM, fit_contour, fit_svm
+from ..opt._base import as_finite_array
+from .log import ExplorationLog
+from .modes import ModeStructure
+
+__all__ = ["BoundaryWarning", "ModeBoundary", "PolylineCurve", "fit_boundaries"]
+
+_PROJECT_ITER = 40  # Newton steps onto F = 0; converges in < 10 from the contact samples
+_GRID = 120  # grid points per axis for tracing F = 0 (the contour solver refines the nodes)
+
+
+class BoundaryWarning(UserWarning):
+    """A boundary or one of its levels was skipped (too few observed events)."""
+
+
+# --------------------------------------------------------------------------- curves
+
+
+@dataclass(frozen=True, eq=False)
+class PolylineCurve:
+    """A piecewise-linear curve z(s), s ∈ [0, L-1], through L nodes in any dimension.
+
+    The boundary curve for a cause group that is not 2-D: one node (dim 1, the boundary
+    slice is a point) or a chain through the observed contacts (dim ≥ 3). Same interface
+    as :class:`pss_opt.opt.BoundaryCurve`.
+
+    Attributes
+    ----------
+    nodes : ndarray (L, d)
+    fixed : ndarray (dim ℓ,), the level y_(b)^(ℓ) the boundary was sliced at.
+    """
+
+    nodes: np.ndarray
+    fixed: np.ndarray
+
+    def __post_init__(self):
+        for name in ("nodes", "fixed"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def s_max(self) -> float:
+        return float(len(self.nodes) - 1)
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.nodes, axis=0), axis=1).sum())
+
+    def _locate(self, s) -> tuple[np.ndarray, np.ndarray]:
+        s = as_finite_array(s, "s")
+        if np.any((s < 0.0) | (s > self.s_max)):
+            raise InvalidInputError(f"s must lie in [0, {self.s_max:g}], got values in "
+                                    f"[{s.min():g}, {s.max():g}]")
+        c = np.minimum(np.floor(s).astype(int), max(len(self.nodes) - 2, 0))
+        return c, s - c
+
+    def z(self, s) -> np.ndarray:
+        """Curve points, shape ``s.shape + (d,)``."""
+        c, p = self._locate(s)
+        if len(self.nodes) == 1:
+            return np.broadcast_to(self.nodes[0], np.shape(s) + self.nodes.shape[1:]).copy()
+        return self.nodes[c] + (self.nodes[c + 1] - self.nodes[c]) * p[..., None]
+
+    def dz(self, s) -> np.ndarray:
+        """Tangents ∂z/∂s (zero for a one-node curve), shape ``s.shape + (d,)``."""
+        c, _ = self._locate(s)
+        if len(self.nodes) == 1:
+            return np.zeros(np.shape(s) + self.nodes.shape[1:])
+        return self.nodes[c + 1] - self.nodes[c]
+
+    def nearest_parameter(self, points) -> np.ndarray | float:
+        """Parameter s of the curve point nearest to each of ``points`` (n, d) or (d,)."""
+        pts = as_finite_array(points, "points")
+        single = pts.ndim == 1
+        pts = np.atleast_2d(pts)
+        d = self.nodes.shape[1]
+        if pts.ndim != 2 or pts.shape[1] != d:
+            raise InvalidInputError(f"points must have shape (n, {d}) or ({d},), got "
+                                    f"{np.shape(points)}")
+        if len(self.nodes) == 1:
+            s = np.zeros(len(pts))
+        else:
+            a, seg = self.nodes[:-1], np.diff(self.nodes, axis=0)  # (L-1, d)
+            rel = pts[:, None, :] - a[None]  # (n, L-1, d)
+            t = np.clip((rel * seg).sum(-1) / np.maximum((seg * seg).sum(-1), 1e-300), 0, 1)
+            dist = ((rel - t[..., None] * seg) ** 2).sum(-1)
+            c = np.argmin(dist, axis=1)
+            s = c + t[np.arange(len(pts)), c]
+        return float(s[0]) if single else s
+
+
+Curve = BoundaryCurve | PolylineCurve
+
+
+# --------------------------------------------------------------------------- the boundary
+
+
+@dataclass(frozen=True, eq=False)
+class ModeBoundary:
+    """The boundary between mode i (``source``) and mode j (``target``), sections 3.3, 3.5.
+
+    Attributes
+    ----------
+    source, target : int
+        Modes i and j; j's chain is i's chain plus ``effect``.
+    cause, effect : int
+        Groups k = T(i) and ℓ = T(j): O^k touches O^ℓ.
+    cause_idx, effect_idx : tuple of int
+        Indices into **y** of y^(k) and y^(ℓ); x = [y^(k); y^(ℓ)] = y[cause_idx + effect_idx].
+    svm : KernelSVM
+        F_ij(x) (Eq. 3.10), positive in mode i, in raw x coordinates.
+    before, after : ndarray (m, dim k + dim ℓ)
+        B^0_ij (free, mode i) and B^1_ij (in contact, mode j) of Eq. 3.8, one row per event.
+    levels : ndarray (n_levels, dim ℓ)
+        The discretised values y_(b)^(ℓ) (Eq. 3.32) the curves were fitted at.
+    curves : tuple of BoundaryCurve or PolylineCurve
+        z_ij(s) at each level (section 3.5); ``curves[b].fixed == levels[b]``.
+    """
+
+    source: int
+    target: int
+    cause: int
+    effect: int
+    cause_idx: tuple[int, ...]
+    effect_idx: tuple[int, ...]
+    svm: KernelSVM = field(repr=False)
+    before: np.ndarray = field(repr=False)
+    after: np.ndarray = field(repr=False)
+    levels: np.ndarray = field(repr=False)
+    curves: tuple[Curve, ...] = field(repr=False)
+
+    def __post_init__(self):
+        for name in ("before", "after", "levels"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def x_idx(self) -> tuple[int, ...]:
+        """Indices into **y** of x = [y^(k); y^(ℓ)]."""
+        return self.cause_idx + self.effect_idx
+
+    @property
+    def n_events(self) -> int:
+        """Number of observed onsets and breaks the boundary was fitted on."""
+        return len(self.before)
+
+    def value(self, x) -> np.ndarray | float:
+        """F_ij(x) (Eq. 3.10) at x = [y^(k); y^(ℓ)], shape (n, d) or (d,)."""
+        return self.svm.decision_function(x)
+
+    def gradient(self, x) -> np.ndarray:
+        """∂F_ij/∂x at x, shape (n, d) or (d,)."""
+        return self.svm.gradient(x)
+
+    def value_y(self, y) -> np.ndarray | float:
+        """F_ij at full observation vectors **y**, shape (n, L_o) or (L_o,)."""
+        y = as_finite_array(y, "y")
+        if y.ndim not in (1, 2) or y.shape[-1] <= max(self.x_idx):
+            raise InvalidInputError(f"y must have shape (n, L_o) or (L_o,) with L_o > "
+                                    f"{max(self.x_idx)}, got {y.shape}")
+        return self.value(y[..., list(self.x_idx)])
+
+    def level_index(self, y_l) -> int:
+        """b = argmin_b ‖y_(b)^(ℓ) − y^(ℓ)‖ (Eq. 3.32)."""
+        if len(self.levels) == 0:
+            raise InvalidInputError(f"boundary {self.source} -> {self.target} has no curve "
+                                    "levels (too few events per level); explore it more")
+        y_l = as_finite_array(y_l, "y_l", ndim=1, shape=(len(self.effect_idx),))
+        return int(np.argmin(np.linalg.norm(self.levels - y_l, axis=1)))
+
+    def curve_for(self, y_l) -> Curve:
+        """The curve z_ij(s) of the level nearest to y^(ℓ)."""
+        return self.curves[self.level_index(y_l)]
+
+    def parameter(self, y_k, y_l) -> np.ndarray | float:
+        """Boundary parameter s of the contact position y^(k) (n, dim k) or (dim k,) at y^(ℓ)."""
+        y_k = as_finite_array(y_k, "y_k")
+        if y_k.ndim not in (1, 2) or y_k.shape[-1] != len(self.cause_idx):
+            raise InvalidInputError(f"y_k must have shape (n, {len(self.cause_idx)}) or "
+                                    f"({len(self.cause_idx)},), got {y_k.shape}")
+        return self.curve_for(y_l).nearest_parameter(y_k)
+
+    def point(self, s, y_l) -> np.ndarray:
+        """z_ij(s) on the curve of the level nearest to y^(ℓ): the planner's subgoal."""
+        return self.curve_for(y_l).z(s)
+
+
+# --------------------------------------------------------------------------- fitting
+
+
+def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
+                   sigma: float | None = None, nu: float = 1000.0, solver: str = "clarabel",
+                   breaks: bool = True, min_events: int = 5, level_width: float | None = None,
+                   min_level_events: int = 10, n_nodes: int = 9, alpha_ext: float = 1.0,
+                   alpha_int: float = 0.3, contour_solver: str = "sqp",
+                   strict: bool = False) -> tuple[ModeBoundary, ...]:
+    """Fit F_ij (Eq. 3.8–3.12) and its curves z_ij(s) (section 3.5) for every observed onset.
+
+    Parameters
+    ----------
+    log : ExplorationLog or array (T, L_o)
+        The exploration log (or its observations **y**) that ``modes`` was found on.
+    modes : ModeStructure
+        From :func:`pss_opt.learn.modes.find_modes` on the same samples.
+    sigma : float, optional
+        Kernel width σ_s (Eq. 3.9), raw units. Default: sqrt(tr Cov(B_ij)) per boundary.
+    nu : float
+        ν of Eq. 3.12 (larger: harder margin).
+    solver : str
+        SVM solver, see ``available_solvers("svm")``.
+    breaks : bool
+        Also use contact breaks j → i (labels swapped) as boundary data.
+    min_events : int
+        Boundaries observed fewer times are skipped.
+    level_width : float, optional
+        Spacing of the levels y_(b)^(ℓ), units of y^(ℓ). Default σ_s / 4.
+    min_level_events : int
+        Events within ``level_width`` / 2 needed to make a level.
+    n_nodes : int
+        L, nodes per curve (Eq. 3.18; the paper uses 8–9).
+    alpha_ext, alpha_int : float
+        α_ext, α_int of the contour energy (Eq. 3.26).
+    contour_solver : str
+        See ``available_solvers("contour")``.
+    strict : bool
+        Raise :class:`InvalidInputError` instead of warning when a boundary or a level is
+        skipped.
+
+    Returns
+    -------
+    tuple of ModeBoundary
+        Sorted by (source, target).
+
+    Warns
+    -----
+    BoundaryWarning
+        A transition type with fewer than ``min_events`` events, or one without any level
+        of ``min_level_events`` events (it is returned without curves).
+    """
+    Y = as_finite_array(log.y if isinstance(log, ExplorationLog) else log, "log.y", ndim=2)
+    if not isinstance(modes, ModeStructure):
+        raise InvalidInputError(f"modes must be a ModeStructure (from find_modes), got "
+                                f"{type(modes).__name__}")
+    if len(modes.mode_of) != len(Y):
+        raise InvalidInputError(f"modes was found on {len(modes.mode_of)} samples but the log "
+                                f"has {len(Y)}; pass the log find_modes was run on")
+    for name, value, low in (("min_events", min_events, 2), ("n_nodes", n_nodes, 3),
+                             ("min_level_events", min_level_events, 1)):
+        if not (isinstance(value, int | np.integer) and value >= low):
+            raise InvalidInputError(f"{name} must be an integer >= {low}, got {value!r}")
+    for name, value in (("sigma", sigma), ("level_width", level_width)):
+        if value is not None and not (np.isscalar(value) and np.isfinite(value) and value > 0):
+            raise InvalidInputError(f"{name} must be a positive number or None, got {value!r}")
+    options = dict(sigma=sigma, nu=nu, solver=solver, level_width=level_width,
+                   min_level_events=min_level_events, n_nodes=int(n_nodes),
+                   alpha_ext=alpha_ext, alpha_int=alpha_int, contour_solver=contour_solver,
+                   strict=strict)
+
+    boundaries = []
+    for (i, j), (t_free, t_contact) in _events(modes, breaks).items():
+        if len(t_free) < min_events:
+            _skip(strict, f"boundary {i} -> {j} was observed {len(t_free)} times, fewer than "
+                          f"min_events={min_events}; it is skipped (explore more)")
+            continue
+        cause, effect = modes.modes[j][-2:]
+        boundaries.append(_fit_one(Y, i, j, cause, effect, modes.groups[cause],
+                                   modes.groups[effect], t_free, t_contact, **options))
+    return tuple(boundaries)
+
+
+def _skip(strict: bool, message: str) -> None:
+    if strict:
+        raise InvalidInputError(message)
+    warnings.warn(message, BoundaryWarning, stacklevel=4)
+
+
+def _events(modes: ModeStructure, breaks: bool) -> dict:
+    """{(i, j): (free sample indices, in-contact sample indices)} for each onset type."""
+    parent = {m: modes.modes.index(c[:-1]) for m, c in enumerate(modes.modes)
+              if len(c) > 1 and c[:-1] in modes.modes}
+    found: dict[tuple[int, int], tuple[list, list]] = {}
+    for tr in modes.transitions:
+        if parent.get(tr.target) == tr.source:  # onset i -> j: free before, contact after
+            free, contact = found.setdefault((tr.source, tr.target), ([], []))
+            free.append(tr.t - 1)
+            contact.append(tr.t)
+        elif breaks and parent.get(tr.source) == tr.target:  # break j -> i
+            free, contact = found.setdefault((tr.target, tr.source), ([], []))
+            free.append(tr.t)
+            contact.append(tr.t - 1)
+    return {key: (np.array(v[0]), np.array(v[1])) for key, v in sorted(found.items())}
+
+
+def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, *, sigma, nu,
+             solver, level_width, min_level_events, n_nodes, alpha_ext, alpha_int,
+             contour_solver, strict) -> ModeBoundary:
+    x_idx = list(cause_idx) + list(effect_idx)
+    before, after = Y[t_free][:, x_idx], Y[t_contact][:, x_idx]
+    X = np.vstack([before, after])
+    labels = np.repeat([1.0, -1.0], len(before))
+    if sigma is None:
+        sigma = float(np.sqrt(np.sum(np.var(X, axis=0))))  # σ_s: the data scale
+        if sigma == 0.0:
+            raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
+    svm = fit_svm(X, labels, sigma=sigma, nu=nu, solver=solver)
+
+    dk = len(cause_idx)
+    y_l = before[:, dk:]  # the effect's configuration when contact starts or ends
+    levels, member = _levels(y_l, sigma / 4 if level_width is None else level_width,
+                             min_level_events)
+    if len(levels) == 0:
+        # Too few events anywhere for a level: one level at the most frequent contact
+        # configuration, so that planning and reachable regions still have a boundary.
+        _skip(strict, f"boundary {i} -> {j}: no value of y^(ℓ) was seen in "
+                      f"{min_level_events} events (min_level_events); one level is "
+                      f"fitted from the {len(y_l)} events")
+        width = sigma / 4 if level_width is None else level_width
+        levels, member = _levels(y_l, width, 1)
+        keep = int(np.argmax(np.bincount(member[member >= 0], minlength=len(levels))))
+        levels, member = levels[keep:keep + 1], np.where(member == keep, 0, -1)
+    curves = []
+    for b, level in enumerate(levels):
+        samples = _project(svm, after[member == b, :dk], level, sigma)
+        curves.append(_curve(svm, samples, level, n_nodes, alpha_ext, alpha_int,
+                             contour_solver, sigma, strict))
+    return ModeBoundary(i, j, cause, effect, tuple(cause_idx), tuple(effect_idx), svm,
+                        before, after, levels, tuple(curves))
+
+
+def _levels(y_l: np.ndarray, width: float, min_count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Levels y_(b)^(ℓ) and each event's level (-1: none within ``width``).
+
+    Greedy clustering that never splits a cluster: the event with the most neighbours
+    within width/2 founds a level (the median of those neighbours), which are removed;
+    repeat while a founder has ``min_count`` events. Loops over levels, not samples.
+    """
+    near = np.linalg.norm(y_l[:, None] - y_l[None], axis=2) <= width / 2
+    free = np.ones(len(y_l), dtype=bool)
+    levels = []
+    while free.any():
+        counts = (near & free[None]).sum(axis=1) * free
+        best = int(np.argmax(counts))
+        if counts[best] < min_count:
+            break
+        members = near[best] & free
+        levels.append(np.median(y_l[members], axis=0))
+        free &= ~members
+    levels = np.array(levels).reshape(len(levels), y_l.shape[1])
+    levels = levels[np.argsort(levels.sum(axis=1), kind="stable")]  # order-free ordering
+    if len(levels) == 0:
+        return levels, np.full(len(y_l), -1)
+    dist = np.linalg.norm(y_l[:, None, :] - levels[None], axis=2)
+    member = np.argmin(dist, axis=1)
+    member[dist[np.arange(len(y_l)), member] > width] = -1
+    return levels, member
+
+
+def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, sigma: float) -> np.ndarray:
+    """Points y^(k) moved onto F([y^(k); level]) = 0 by Newton steps along ∇_k F.
+
+    Steps are capped at σ_s/4; points that do not converge, or end further than σ_s from
+    where they started (they ran off to another part of the zero set), are dropped.
+    """
+    dk = y_k.shape[1]
+    p = y_k.copy()
+    fixed = np.broadcast_to(level, (len(p), len(level)))
+    for _ in range(_PROJECT_ITER):
+        x = np.hstack([p, fixed])
+        f, g = svm.decision_function(x), svm.gradient(x)[:, :dk]
+        step = -(f / np.maximum((g * g).sum(axis=1), 1e-300))[:, None] * g
+        norm = np.linalg.norm(step, axis=1, keepdims=True)
+        p = p + step * np.minimum(1.0, 0.25 * sigma / np.maximum(norm, 1e-300))
+    x = np.hstack([p, fixed])
+    residual = np.abs(svm.decision_function(x)) / np.maximum(
+        np.linalg.norm(svm.gradient(x)[:, :dk], axis=1), 1e-300)
+    ok = (residual < 1e-6 * sigma) & (np.linalg.norm(p - y_k, axis=1) < sigma)
+    return p[ok]
+
+
+def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, sigma,
+           strict) -> Curve:
+    """z_ij(s) at one level from its projected contact samples (see the module notes)."""
+    dk = samples.shape[1] if samples.ndim == 2 else 0
+    if len(samples) == 0:
+        raise InvalidInputError("no contact sample could be projected onto the boundary at "
+                                f"level {level}; the SVM boundary may be degenerate "
+                                "(try a different sigma or nu)")
+    if dk == 1:
+        return PolylineCurve(np.median(samples, axis=0, keepdims=True), level)
+    if dk == 2:
+        chain = _zero_contour(svm, samples, level, sigma)
+    else:
+        centred = samples - samples.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        axis *= np.sign(axis[np.argmax(np.abs(axis))])
+        chain = samples[np.argsort(centred @ axis, kind="stable")]
+        window = max(1, len(chain) // n_nodes)
+        kernel = np.ones(window) / window
+        chain = np.column_stack([np.convolve(chain[:, c], kernel, mode="valid")
+                                 for c in range(dk)])
+    if len(chain) < 2:
+        return PolylineCurve(chain[:1], level)
+    nodes0 = _respace(chain, n_nodes)
+    if nodes0[-1].sum() < nodes0[0].sum():  # start at the end with the smaller coordinate sum
+        nodes0 = nodes0[::-1]
+    if dk == 2:
+        try:
+            return fit_contour(svm, level, nodes0, alpha_ext=alpha_ext, alpha_int=alpha_int,
+                               solver=contour_solver)
+        except SolverError as exc:
+            # the traced zero contour is itself a boundary curve, only less smooth
+            _skip(strict, f"the contour at level {level} did not converge ({exc}); the "
+                          f"traced F = 0 polyline is used instead")
+            return PolylineCurve(nodes0, level)
+    projected = _project(svm, nodes0, level, sigma)
+    return PolylineCurve(projected if len(projected) >= 2 else nodes0, level)
+
+
+def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, sigma: float) -> np.ndarray:
+    """The piece of F([y^(k); level]) = 0 that the observed samples cover, as a polyline.
+
+    F is evaluated on a grid around the samples and its zero contour traced (contourpy,
+    which matplotlib uses); the contour line nearest to most samples is kept and cut to
+    the arc they span (on a closed line: all but the widest gap between samples).
+    """
+    from contourpy import contour_generator
+
+    low, high = samples.min(axis=0) - sigma / 2, samples.max(axis=0) + sigma / 2
+    axes = [np.linspace(low[c], high[c], _GRID) for c in range(2)]
+    gx, gy = np.meshgrid(*axes)
+    grid = np.column_stack([gx.ravel(), gy.ravel(), np.broadcast_to(level, (gx.size, len(level)))])
+    values = svm.decision_function(grid).reshape(gx.shape)
+    lines = [line for line in contour_generator(gx, gy, values).lines(0.0) if len(line) > 1]
+    if not lines:
+        return samples[:1]
+    nearest = np.array([np.min(np.linalg.norm(samples[:, None] - line[None], axis=2), axis=1)
+                        for line in lines])  # (n_lines, n_samples)
+    line = lines[int(np.argmax(np.bincount(np.argmin(nearest, axis=0), minlength=len(lines))))]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+    at = np.sort(arc[np.argmin(np.linalg.norm(samples[:, None] - line[None], axis=2), axis=1)])
+    start, stop = at[0], at[-1]
+    if np.allclose(line[0], line[-1]):  # closed: the samples span all but the widest gap
+        gaps = np.diff(np.append(at, at[0] + arc[-1]))
+        widest = int(np.argmax(gaps))
+        start, stop = at[(widest + 1) % len(at)], at[widest]
+        if stop < start:
+            stop += arc[-1]
+        line = np.vstack([line, line[1:]])  # unrolled twice, for a span across the seam
+        arc = np.concatenate([arc, arc[-1] + arc[1:]])
+    inside = (arc > start) & (arc < stop)
+    piece_arc = np.concatenate([[start], arc[inside], [stop]])
+    return np.column_stack([np.interp(piece_arc, arc, line[:, c]) for c in range(2)])
+
+
+def _respace(chain: np.ndarray, n_nodes: int) -> np.ndarray:
+    """``n_nodes`` points evenly spaced by arc length along the polyline ``chain``."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(chain, axis=0), axis=1))])
+    at = np.linspace(0.0, arc[-1], n_nodes)
+    return np.column_stack([np.interp(at, arc, chain[:, c]) for c in range(chain.shape[1])])
