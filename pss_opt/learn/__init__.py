@@ -15,11 +15,13 @@ from .log import ExplorationLog
 from .modes import ModeStructure, Transition, find_modes
 from .motion_map import MotionMap
 from .pipeline import fit_schema, learn
+from .reachable import Candidate, NearestPoint, ReachableRegions, RegionKind, fit_reachable
 from .schema import BodySchema, GroupMap
 
 __all__ = ["learn", "fit_schema", "BodySchema", "GroupMap", "ExplorationLog", "ModeStructure",
            "Transition", "find_modes", "MotionMap", "fit_boundaries", "ModeBoundary",
-           "PolylineCurve", "BoundaryWarning"]
+           "PolylineCurve", "BoundaryWarning", "fit_reachable", "ReachableRegions", "Candidate",
+           "NearestPoint", "RegionKind"]
 
 
 class _CallableModule(types.ModuleType):

@@ -241,6 +241,10 @@ class ModeBoundary:
                                     f"({len(self.cause_idx)},), got {y_k.shape}")
         return self.curve_for(y_l).nearest_parameter(y_k)
 
+    def s_range(self, y_l) -> tuple[float, float]:
+        """The parameter range (0, s_max) of the curve of the level nearest ``y_l``."""
+        return 0.0, float(self.curve_for(y_l).s_max)
+
     def point(self, s, y_l) -> np.ndarray:
         """z_ij(s) on the curve of the level nearest to y^(ℓ): the planner's subgoal."""
         return self.curve_for(y_l).z(s)
@@ -379,13 +383,20 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, *
         levels, member = _levels(y_l, width, 1)
         keep = int(np.argmax(np.bincount(member[member >= 0], minlength=len(levels))))
         levels, member = levels[keep:keep + 1], np.where(member == keep, 0, -1)
-    curves = []
+    curves, kept = [], []
     for b, level in enumerate(levels):
         samples = _project(svm, after[member == b, :dk], level, sigma)
+        if len(samples) == 0:
+            _skip(strict, f"boundary {i} -> {j}: no contact sample could be projected onto "
+                          f"F = 0 at level {np.round(level, 4).tolist()}; the level is dropped "
+                          f"(the SVM boundary may be degenerate: try another sigma or nu)")
+            continue
         curves.append(_curve(svm, samples, level, n_nodes, alpha_ext, alpha_int,
                              contour_solver, sigma, strict))
+        kept.append(b)
     return ModeBoundary(i, j, cause, effect, tuple(cause_idx), tuple(effect_idx), svm,
-                        before, after, levels, tuple(curves))
+                        before, after, levels[kept].reshape(len(kept), levels.shape[1]),
+                        tuple(curves))
 
 
 def _levels(y_l: np.ndarray, width: float, min_count: int) -> tuple[np.ndarray, np.ndarray]:

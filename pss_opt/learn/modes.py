@@ -225,34 +225,33 @@ def _group_variables(ratio: np.ndarray, min_count: int, separation: float):
     alone = strong.T @ (r <= 0.25).astype(np.int64)
     with np.errstate(divide="ignore", invalid="ignore"):
         apart = np.where(alone + both > 0, alone / (alone + both), 1.0)
-    # A driver moves whenever what it drives moves, not the other way round, and what it
-    # drives rests for long stretches before contact: that asymmetry separates them even
-    # when the driven body moves in most steps (a tool stuck to the hand for most of the
-    # exploration). Long rests only: a coordinate of a pushed body is still for a step or
-    # a few when the push runs along the other axis.
-    rest = (strong.T @ _long_rests(r <= 1.0, _REST).astype(np.int64)).astype(float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        resting = np.where(rest + both > 0, rest / (rest + both), 0.0)
-    low, high = np.minimum(resting, resting.T), np.maximum(resting, resting.T)
-    driven = (high >= 0.05) & (low <= 0.2 * high)
+    # A driver is already moving when what it drives starts to move after a rest (contact
+    # onset); the reverse never happens. Counting such onsets (after `_REST` samples of
+    # clear stillness) separates the two even when the driven body moves in most steps
+    # (a tool stuck to the hand for most of the exploration). Coordinates of one body
+    # start together, and clear rests of one coordinate while the other moves are rare.
+    onset = (r > 1.0) & _after_rest(r <= 0.25, _REST)
+    through = np.zeros_like(onset)
+    through[1:] = (r[1:] > 1.0) & (r[:-1] > 1.0)
+    starts_under = through.T.astype(np.int64) @ onset.astype(np.int64)  # [a, b]: b starts, a moves
+    driven = (np.maximum(starts_under, starts_under.T) >= max(3, min_count)) & (
+        np.minimum(starts_under, starts_under.T) <= 0.2 * np.maximum(starts_under,
+                                                                     starts_under.T))
     same = (both >= min_count) & (np.maximum(apart, apart.T) <= separation) & ~driven
     n, labels = connected_components(same, directed=False)
     groups = [tuple(int(a) for a in active[labels == c]) for c in range(n)]
     return groups, static
 
 
-_REST = 10  # samples a body must stay still for its stillness to count as a rest
+_REST = 10  # samples of clear stillness before a start of motion counts as an onset
 
 
-def _long_rests(still: np.ndarray, length: int) -> np.ndarray:
-    """Mask of the samples that lie in runs of at least ``length`` still samples (per column)."""
+def _after_rest(still: np.ndarray, length: int) -> np.ndarray:
+    """True at samples preceded by ``length`` still samples (per column)."""
+    csum = np.vstack([np.zeros((1, still.shape[1]), dtype=np.int64),
+                      np.cumsum(still, axis=0, dtype=np.int64)])
     out = np.zeros_like(still)
-    for col in range(still.shape[1]):
-        s = np.r_[False, still[:, col], False].astype(np.int8)
-        edges = np.flatnonzero(np.diff(s))
-        for begin, end in zip(edges[::2], edges[1::2]):
-            if end - begin >= length:
-                out[begin:end, col] = True
+    out[length:] = (csum[length:-1] - csum[:-length - 1]) == length
     return out
 
 

@@ -56,6 +56,7 @@ import inspect
 import json
 import os
 import platform
+import re
 import zipfile
 import zlib
 from pathlib import Path
@@ -299,7 +300,9 @@ class _Encoder:
                                     f"(dtype {arr.dtype}); use a numeric or string dtype")
         member = self._seen.get(id(arr))
         if member is None:
-            member = "/".join(map(str, path)) or "root"
+            # Readable names from the path, restricted to characters every zip reader
+            # keeps (dict keys may hold anything).
+            member = re.sub(r"[^A-Za-z0-9_./-]", "_", "/".join(map(str, path))) or "root"
             while member in self.arrays or member == _META:
                 member += "'"
             self.arrays[member] = arr

@@ -91,7 +91,10 @@ def assert_same(a, b, where: str = "obj") -> None:
         for k in a:
             assert_same(a[k], b[k], f"{where}[{k!r}]")
     elif isinstance(a, float | complex):
-        assert np.asarray(a).tobytes() == np.asarray(b).tobytes(), where  # NaN, -0.0
+        if np.all(np.isnan(np.asarray(a))):  # any NaN (payloads are not kept)
+            assert np.all(np.isnan(np.asarray(b))), where
+        else:
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes(), where  # -0.0
     elif isinstance(a, MotionMap):
         public = sorted(k for k in vars(a) if not k.startswith("_"))
         assert public == sorted(k for k in vars(b) if not k.startswith("_")), where

@@ -1,0 +1,133 @@
+"""pss.learn on the paper's three settings: the structure found from observations alone."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import pss_opt as pss
+from pss_opt.learn import fit_schema
+from pss_opt.learn.log import ExplorationLog
+
+TRUE_CHAINS = {"case1": {("hand",), ("hand", "box"), ("hand", "box", "ball")},
+               "case2": {("hand",), ("hand", "ball")},
+               "case3": {("hand",), ("hand", "tool"), ("hand", "tool", "ball")}}
+
+
+def _body(world, index):
+    return world.observation_names[index].split(".")[0]
+
+
+def named_chains(schema, world):
+    """The learned chains, translated to body names through the test's ground truth."""
+    groups = schema.modes.groups
+    return {tuple(_body(world, groups[g][0]) for g in chain) for chain in schema.modes.modes}
+
+
+@pytest.fixture(scope="module")
+def learned():
+    cache = {}
+
+    def get(case, seed, noise=0.0):
+        key = (case, seed, noise)
+        if key not in cache:
+            problem = replace(pss.load_problem(case), noise=noise)
+            cache[key] = (pss.learn(problem, seed=seed, progress=False),
+                          problem.make_world(seed=seed))
+        return cache[key]
+
+    return get
+
+
+@pytest.mark.parametrize("case,seed", [("case1", 0), ("case1", 1), ("case2", 0), ("case2", 2),
+                                       ("case3", 0), ("case3", 3)])
+def test_groups_and_mode_chains_are_the_worlds(learned, case, seed):
+    schema, world = learned(case, seed)
+    assert sorted(schema.modes.groups) == sorted(world.true_groups())
+    assert schema.hand_indices == world.true_groups()[0]
+    assert named_chains(schema, world) == TRUE_CHAINS[case]
+    # Tips T(i) are the last body of each chain.
+    for chain, tip in zip(schema.modes.modes, schema.modes.tips):
+        assert tip == chain[-1]
+
+
+# Case 3 with noise: the tool's angle changes by less than the stillness threshold
+# (6·√2·σ ≈ 8.5e-3 rad) in many steps of motion, so it is split from the tool's position.
+NOISY_CASE3 = pytest.param("case3", marks=pytest.mark.xfail(
+    reason="case 3 tool angle moves below the noise threshold; groups split", strict=False))
+
+
+@pytest.mark.parametrize("case", ["case1", "case2", NOISY_CASE3])
+def test_groups_and_modes_survive_observation_noise(learned, case):
+    schema, world = learned(case, 0, 1e-3)
+    assert sorted(schema.modes.groups) == sorted(world.true_groups())
+    assert named_chains(schema, world) == TRUE_CHAINS[case]
+
+
+def test_exploration_follows_the_schedule(learned):
+    schema, _ = learned("case1", 0)
+    problem = pss.load_problem("case1")
+    log = schema.log
+    per_stage = [int(np.count_nonzero(log.stage == k)) for k in range(len(problem.schedule))]
+    # Every stage's steps are samples (the reset samples are extra, one per episode).
+    for stage, count in zip(problem.schedule, per_stage):
+        assert stage.steps <= count <= stage.steps + stage.steps // 10 + 1
+    assert schema.exploration_steps == int(np.count_nonzero(~log.starts))
+    # Episodes are never longer than the reset interval.
+    lengths = np.diff(np.flatnonzero(np.r_[log.starts, True]))
+    assert lengths.max() <= problem.schedule[0].reset_interval + 1
+    # The explore stages reach the chains they aim at.
+    depth = np.array([len(schema.modes.modes[m]) if m >= 0 else 0 for m in schema.modes.mode_of])
+    assert np.count_nonzero(depth[log.stage == 1] >= 2) > 50
+    assert np.count_nonzero(depth[log.stage == 2] == 3) > 10
+
+
+def test_same_seed_same_schema_and_different_seed_differs(learned):
+    a, _ = learned("case2", 0)
+    b = pss.learn(pss.load_problem("case2"), seed=0, progress=False)
+    np.testing.assert_array_equal(a.log.y, b.log.y)
+    np.testing.assert_array_equal(a.log.theta, b.log.theta)
+    assert a.modes.groups == b.modes.groups and a.modes.modes == b.modes.modes
+    c, _ = learned("case2", 2)
+    assert not np.array_equal(a.log.y[:100], c.log.y[:100])
+
+
+def test_permuting_the_observations_permutes_the_structure(learned):
+    """The learner reads arrays only: the same exploration with y's columns permuted gives
+    the same modes, with group indices mapped through the permutation."""
+    schema, _ = learned("case1", 0)
+    log = schema.log
+    perm = np.random.default_rng(5).permutation(log.y.shape[1])
+    permuted = ExplorationLog(log.theta, log.action, log.y[:, perm], log.starts, log.stage)
+    other = fit_schema(permuted)
+    inverse = np.argsort(perm)
+    mapped = sorted(tuple(sorted(int(inverse[i]) for i in g)) for g in schema.modes.groups)
+    assert sorted(other.modes.groups) == mapped
+    np.testing.assert_array_equal(other.modes.mode_of, schema.modes.mode_of)
+    assert len(other.modes.transitions) == len(schema.modes.transitions)
+
+
+def test_motion_maps_exist_for_every_contact_of_every_chain(learned):
+    schema, _ = learned("case1", 0)
+    pairs = {(g.cause, g.effect) for g in schema.motion_maps}
+    expected = {(c[n], c[n + 1]) for c in schema.modes.modes for n in range(len(c) - 1)}
+    assert pairs == expected
+
+
+def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
+    schema, world = learned("case2", 0)
+    rng = np.random.default_rng(0)
+    arm = world.arm
+    cosines = []
+    for theta in schema.log.theta[rng.choice(len(schema.log), 200, replace=False)]:
+        hand = arm.hand(theta)
+        d = rng.normal(size=2)
+        d *= 0.01 / np.linalg.norm(d)
+        # The learned map works in the hand group's own coordinate order.
+        order = [world.observation_names[i] for i in schema.hand_indices]
+        d_group = np.array([d[0] if n == "hand.x" else d[1] for n in order])
+        hand_group = np.array([hand[0] if n == "hand.x" else hand[1] for n in order])
+        dtheta = schema.kinematics.displacement(theta, hand_group, d_group)
+        moved = arm.hand(theta + dtheta) - hand
+        cosines.append(moved @ d / (np.linalg.norm(moved) * np.linalg.norm(d)))
+    assert np.median(cosines) >= 0.95
