@@ -31,3 +31,19 @@ def test_user_errors_print_one_line_and_exit_2(argv, words):
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0]
+
+
+def test_learn_then_validate_kinematics_from_the_saved_schema(tmp_path, capsys):
+    out = tmp_path / "case2.schema"
+    assert main(["learn", "case2", "--out", str(out), "--quiet"]) == 0
+    assert "wrote" in capsys.readouterr().out and out.stat().st_size > 10_000
+    assert main(["validate-kinematics", "case2", "--schema", str(out), "-n", "200"]) == 0
+    text = capsys.readouterr().out
+    assert "forward error" in text and "cosine median" in text
+
+
+def test_validate_kinematics_with_a_missing_schema_exits_2():
+    proc = subprocess.run([sys.executable, "-m", "pss_opt.cli", "validate-kinematics", "case2",
+                           "--schema", "/nonexistent.schema"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "no such file" in proc.stderr
