@@ -20,6 +20,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 run: $(STAMP)
 	$(BIN)/pss-opt show all --out out/
+	$(BIN)/pss-opt reproduce all --out out/
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -16,6 +16,7 @@ from .errors import (
     UnreachableTargetError,
 )
 from .learn import BodySchema  # ``pss_opt.learn`` is the subpackage, callable as learn()
+from .plan import Plan, Planner, Result
 from .problem import Problem, load_problem, problem_names
 
 __version__ = "0.1.0"
@@ -23,5 +24,5 @@ __version__ = "0.1.0"
 __all__ = [
     "PssError", "InvalidInputError", "ProblemFileError", "UnknownNameError", "SolverError",
     "UnreachableTargetError", "SchemaFileError", "Problem", "load_problem", "problem_names",
-    "learn", "BodySchema", "validate",
+    "learn", "BodySchema", "validate", "Planner", "Plan", "Result",
 ]

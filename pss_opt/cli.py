@@ -57,6 +57,24 @@ def _validate_kinematics(args) -> None:
     print(kinematics(schema, problem, n=args.n, seed=args.seed))
 
 
+def _reproduce(args) -> None:
+    from .problem import problem_names
+    from .reproduce import reproduce
+
+    names = problem_names() if args.problem == "all" else [args.problem]
+    for name in names:
+        report = reproduce(name, seed=args.seed, out_dir=args.out)
+        done = sum(bool(t["success"]) for t in report["tasks"])
+        print(f"{report['problem']}: {done}/{len(report['tasks'])} tasks succeeded, "
+              f"{report['exploration_steps']} exploration steps, learning "
+              f"{report['timings']['learn_s']:.1f} s; wrote {Path(args.out) / report['problem']}")
+        for task in report["tasks"]:
+            error = task["final_error"]
+            print(f"  {task['name']:<20} {'ok' if task['success'] else 'FAILED':<7} "
+                  + (f"error {error:.3f} in {task['steps']} steps" if error is not None
+                     else task.get("error", "not planned")))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pss-opt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -81,6 +99,13 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("-n", type=int, default=1000, help="random configurations to test")
     check.add_argument("--quiet", action="store_true", help="no progress bar")
     check.set_defaults(func=_validate_kinematics)
+
+    rep = sub.add_parser("reproduce", help="learn a paper setting and run its tasks; writes "
+                                           "<out>/<case>/report.json and figures")
+    rep.add_argument("problem", help="case1, case2, case3, a TOML path, or 'all'")
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--out", default="out", help="output folder (default: out)")
+    rep.set_defaults(func=_reproduce)
     return parser
 
 

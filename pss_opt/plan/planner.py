@@ -1,0 +1,629 @@
+"""Trajectory generation and control through modes (paper 3.7, Algorithm 2, Eq. 3.44).
+
+:meth:`Planner.plan` is steps 1–4 (4'): the target body k* gives the target mode i*
+(T(i*) = k*), the reachable regions give a transition sequence τ† through it and the
+boundary parameters s† of its transitions, and the subgoals are the boundary points
+z_ij(s†). :meth:`Planner.execute` is step 5 in closed loop on a world: the tip of the
+current mode's chain moves toward the current subgoal (or the target, in the target mode)
+by steps that keep the mode (:func:`pss_opt.opt.keep_step` with every neighbouring
+boundary, and Eq. 3.44's exception for the next boundary near its subgoal); the tip's
+step is converted down the chain of motion maps to the hand and through the learned
+kinematics to Δθ (5(c)-ii). Modes are detected from which groups moved; a lost contact
+triggers a new plan from where the bodies are.
+
+Everything here sees arrays only: θ and **y** (observation names are translated to
+indices at the API boundary, :mod:`pss_opt.plan.query`).
+
+Decisions where the paper is silent:
+
+- Boundary rows are normalised, F/‖∇_k F‖ ≥ ε_b, so ε_b is a distance in the units of
+  y^(k) (about the distance to the boundary near it) rather than SVM units.
+- Only boundaries *out of* the current mode are kept (the paper's F_{i,h}). The boundary
+  back to the previous mode (losing the contact) is not a row: linearised in the tip's
+  variables with the driver held still, it would forbid pushing the tip away from its
+  driver, i.e. pushing at all; contact is kept by the motion maps instead.
+- Subgoals are recomputed at every step at the current y^(ℓ) (5(a): b_0 is the level
+  nearest y^(ℓ)(t)) and moved onto F([z; y^(ℓ)(t)]) = 0 by Newton steps along ∇_k F, so a
+  curve fitted at a nearby level still gives a point of the boundary where the body is now.
+  A boundary without curves (too few events per level) gets its subgoal the same way, from
+  the median contact configuration of its events.
+- Close to its subgoal the tip keeps moving into the boundary (along −∇_k F): the subgoal
+  lies on the learned F = 0, and the contact may begin a little further in.
+- A target body without any learned reachable region (its transitions had no curve levels,
+  e.g. case 1's box → ball), or whose only regions were learned with the bodies at other
+  levels than now (Eq. 3.32) or are only near the target (``extrapolate``), is planned by
+  backward chaining: the subgoal on the boundary into its mode becomes the target of the
+  body before it. Such a plan has region ``"chained"``: reachability is not checked by data.
+- When the keep-step QP is infeasible (already inside a margin), the step retries with
+  zero margins, then moves straight back out along the violated rows' gradients; each
+  counts as a fallback.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InvalidInputError, SolverError, UnknownNameError, UnreachableTargetError
+from ..opt import BoundaryRows, keep_step
+from ..opt._base import as_finite_array
+from .query import Target, resolve_target
+
+__all__ = ["Planner", "Plan", "Result", "Trajectory"]
+
+_NEWTON = 20  # Newton steps moving a subgoal onto F = 0
+_MAX_STALLS = 10  # margins widen by ε_b per step that moved nothing, up to this many
+_REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """Steps 1–4 (4') of Algorithm 2: how the target is to be reached.
+
+    Attributes
+    ----------
+    target : Target
+        k* and y*^(k*) (group index and values in the group's index order).
+    target_mode : int
+        i*, the mode whose chain has k* at its tip.
+    sequence : tuple of int
+        τ†, the modes to go through, ending in i*.
+    s : ndarray, shape (len(sequence) − 1,)
+        s†: the boundary parameter aimed at on each transition.
+    levels : tuple of int
+        The level b of each transition's curve that s† belongs to (Eq. 3.32; −1: the
+        level nearest the effect body wherever it is).
+    subgoals : tuple of ndarray
+        z_ij(s†) of each transition at the start configuration, in the coordinates of the
+        transition's cause group (the tip of mode i).
+    region : str
+        Which region made the target reachable: ``"raw"`` (3.6.1), ``"fitted"`` or
+        ``"interpolated"`` (3.6.2, step 4'), ``"extrapolated"`` (outside every region but
+        within the planner's ``extrapolate`` distance of one) or ``"chained"`` (no region
+        learned for the target body; see the module notes).
+    margin : float
+        How deep inside that region the target is (0 on its surface, 1 at its centre;
+        minus the distance to the nearest region for ``"extrapolated"``, NaN for
+        ``"chained"``).
+    subgoal_indices : tuple of tuple of int
+        The indices into **y** of each subgoal's coordinates.
+    """
+
+    target: Target
+    target_mode: int
+    sequence: tuple[int, ...]
+    s: np.ndarray
+    levels: tuple[int, ...]
+    subgoals: tuple[np.ndarray, ...]
+    region: str
+    margin: float
+
+    subgoal_indices: tuple[tuple[int, ...], ...] = ()
+
+    @property
+    def transitions(self) -> tuple[tuple[int, int], ...]:
+        """The mode transitions (i, j) of τ†, in order."""
+        return tuple(zip(self.sequence[:-1], self.sequence[1:]))
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """What happened at every control step (row 0: the start).
+
+    Attributes
+    ----------
+    theta : ndarray (n + 1, n_joints)
+    y : ndarray (n + 1, L_o)
+    mode : ndarray of int (n + 1,), the mode detected after each step (-1: none moved).
+    """
+
+    theta: np.ndarray
+    y: np.ndarray
+    mode: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """The outcome of :meth:`Planner.execute`.
+
+    Attributes
+    ----------
+    success : bool
+        ‖y^(k*) − y*‖ < ε_d was reached.
+    final_error : float
+        ‖y^(k*) − y*‖ at the end.
+    steps : int
+        Control steps taken.
+    modes : tuple of int
+        Modes visited, in order, without repeats of consecutive ones.
+    trajectory : Trajectory
+    plan : Plan
+        The plan in force at the end (the first one unless ``replans > 0``).
+    replans : int
+        New plans made after a contact was lost or an unplanned mode was entered.
+    fallbacks : int
+        Steps whose keep-step QP was infeasible (see the module notes).
+    unplanned : int
+        Transitions into modes that were not next in the plan.
+    plan_seconds, execute_seconds : float
+        Time of the first plan query (steps 1–4) and of the whole execution.
+    """
+
+    success: bool
+    final_error: float
+    steps: int
+    modes: tuple[int, ...]
+    trajectory: Trajectory = field(repr=False)
+    plan: Plan = field(repr=False)
+    replans: int
+    fallbacks: int
+    unplanned: int
+    plan_seconds: float
+    execute_seconds: float
+
+
+class Planner:
+    """Plans and executes tasks through the modes of a learned body schema (Algorithm 2).
+
+    Parameters
+    ----------
+    schema : BodySchema
+        From :func:`pss_opt.learn`; needs its boundaries and reachable regions.
+    region : {"raw", "ellipsoid"}
+        Reachable regions of step 4 (raw samples, 3.6.1) or 4' (ellipsoids interpolated
+        over s, 3.6.2).
+    solver : str
+        Solver of the mode-keeping step (``available_solvers("keep_step")``).
+    gamma : float
+        γ of 5(c)-i: length of the tip's desired step, units of **y**.
+    eps_b : float
+        ε_b: distance to keep from every boundary out of the current mode (units of the
+        tip's variables; rows are normalised, see the module notes).
+    eps_p : float
+        ε_p of Eq. 3.44: within this distance of its subgoal the next boundary may be
+        crossed.
+    tolerance : float
+        ε_d, default stopping distance to the target (a task may give its own).
+    extrapolate : float
+        Accept a target up to this distance outside every learned reachable region,
+        planned through the region nearest to it (``Plan.region == "extrapolated"``);
+        0 (the default) is Algorithm 2's rule: such a target is unreachable.
+    horizon : float
+        Boundaries whose linearised distance |F|/‖∇_k F‖ exceeds this are not rows of the
+        step: they are out of reach of one step, or F is flat there (far from its data).
+    max_joint_step : float, optional
+        Largest |Δθ_i| per step; default the largest step in the exploration log.
+    """
+
+    def __init__(self, schema, *, region: str = "raw", solver: str = "clarabel",
+                 gamma: float = 0.02, eps_b: float = 0.02, eps_p: float = 0.05,
+                 tolerance: float = 0.02, extrapolate: float = 0.0, horizon: float = 0.1,
+                 max_joint_step: float | None = None):
+        self.schema = schema
+        self.region = region
+        self.solver = solver
+        self.gamma = gamma
+        self.eps_b = eps_b
+        self.eps_p = eps_p
+        self.tolerance = tolerance
+        self.extrapolate = extrapolate
+        self.horizon = horizon
+        self.max_joint_step = max_joint_step
+        self._check_options()
+
+    def _check_options(self) -> None:
+        if self.region not in ("raw", "ellipsoid"):
+            raise InvalidInputError(f"region must be 'raw' or 'ellipsoid', got {self.region!r}")
+        for name in ("gamma", "eps_p", "tolerance", "horizon"):
+            value = getattr(self, name)
+            if not (np.isscalar(value) and np.isfinite(value) and value > 0):
+                raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
+        for name in ("eps_b", "extrapolate"):
+            value = getattr(self, name)
+            if not (np.isscalar(value) and np.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"{name} must be a non-negative number, got {value!r}")
+        if self.schema.reachable is None:
+            raise InvalidInputError("the schema has no reachable regions; learn it with "
+                                    "every stage (pss_opt.learn)")
+        if self.max_joint_step is None:
+            steps = np.abs(self.schema.log.action)
+            self._joint_step = float(steps.max()) if steps.size else 0.0
+        else:
+            self._joint_step = float(self.max_joint_step)
+        if not self._joint_step > 0:
+            raise InvalidInputError("max_joint_step must be positive (the exploration log "
+                                    "has no motion)")
+
+    # ------------------------------------------------------------------ steps 1–4 (4')
+
+    def plan(self, y0, target) -> Plan:
+        """τ†, s† and the subgoals that reach ``target`` from ``y0`` (steps 1–4, 4').
+
+        Parameters
+        ----------
+        y0 : array, shape (L_o,)
+            The observation at the start.
+        target : ``(indices, values)``
+            Indices into **y** covering exactly one learned body, and its values.
+
+        Raises
+        ------
+        InvalidInputError
+            A malformed target or ``y0``.
+        UnreachableTargetError
+            The target lies outside every learned reachable region; names the nearest
+            reachable point and its distance.
+        """
+        y0 = as_finite_array(y0, "y0", ndim=1, shape=(self.schema.observation_dim,))
+        target = target if isinstance(target, Target) else resolve_target(
+            target, self.schema.modes.groups, self.schema.observation_dim)
+        return self._plan(y0, target)
+
+    def _plan(self, y0: np.ndarray, target: Target) -> Plan:
+        reachable = self.schema.reachable
+        try:
+            found = reachable.find(target.group, target.values, method=self.region, y0=y0)
+        except UnknownNameError:  # no region learned for this body
+            return self._chained(y0, target)
+        near = None
+        if not found:
+            near = reachable.nearest(target.group, target.values)
+            if near.distance <= self.extrapolate:  # aim through the nearest region
+                stored = reachable.databases[near.database].points
+                sample = stored[np.argmin(np.linalg.norm(stored - near.point, axis=1))]
+                found = reachable.find(target.group, sample, method=self.region, y0=y0)
+        if not found:
+            near = near or reachable.nearest(target.group, target.values)
+            raise UnreachableTargetError(
+                f"target {target.values.tolist()} of body {target.group} (observation "
+                f"indices {list(target.indices)}) lies outside every learned reachable "
+                f"region ({self.region}); the nearest reachable point is "
+                f"{np.round(near.point, 4).tolist()} at distance {near.distance:.4f}",
+                nearest=near.point, distance=near.distance)
+        best = found[0]
+        if (best.level_mismatches or near is not None) and len(best.sequence) > 2:
+            # Learned where the bodies were elsewhere: chaining through the last contact
+            # lets the earlier transitions use the levels of the current configuration.
+            try:
+                return self._chained(y0, target)
+            except UnreachableTargetError:
+                pass
+        sequence = tuple(int(m) for m in best.sequence)
+        s = np.asarray(best.s, dtype=float)[:len(sequence) - 1]
+        levels = tuple(int(b) for b in best.levels)[:len(sequence) - 1]
+        region, margin = ("extrapolated", -near.distance) if near is not None else \
+            (best.kind.value, float(best.margin))
+        return Plan(target, sequence[-1], sequence, _frozen(s), levels,
+                    self._subgoals(sequence, s, levels, y0), region, margin,
+                    self._subgoal_indices(sequence))
+
+    def _chained(self, y0: np.ndarray, target: Target) -> Plan:
+        """Backward chaining through the boundary into the target body's mode."""
+        modes = self.schema.modes
+        into = [b for b in self.schema.boundaries if b.effect == target.group]
+        if not into:
+            raise UnreachableTargetError(
+                f"body {target.group} (observation indices {list(target.indices)}) has no "
+                f"learned reachable region and no learned contact boundary; explore it more")
+        boundary = min(into, key=lambda b: len(modes.modes[b.target]))
+        s = 0.5 * boundary.curve_for(y0[list(boundary.effect_idx)]).s_max \
+            if len(boundary.curves) else 0.0
+        subgoal = self._subgoal(boundary, s, y0)
+        before = self._plan(y0, Target(boundary.cause, boundary.cause_idx, _frozen(subgoal)))
+        sequence = before.sequence + (boundary.target,)
+        if before.sequence[-1] != boundary.source:
+            raise UnreachableTargetError(
+                f"body {target.group}: the plan to bring body {boundary.cause} to its "
+                f"contact {np.round(subgoal, 4).tolist()} ends in mode "
+                f"{before.sequence[-1]}, not in mode {boundary.source}")
+        s_all = np.append(before.s, s)
+        return Plan(target, boundary.target, sequence, _frozen(s_all), before.levels + (-1,),
+                    before.subgoals + (_frozen(subgoal),), "chained", float("nan"),
+                    self._subgoal_indices(sequence))
+
+    def _boundary(self, source: int, target: int):
+        for b in self.schema.boundaries:
+            if (b.source, b.target) == (source, target):
+                return b
+        raise InvalidInputError(f"no boundary was learned for the transition {source} -> "
+                                f"{target}")
+
+    def _subgoal_indices(self, sequence) -> tuple[tuple[int, ...], ...]:
+        return tuple(tuple(int(a) for a in self._boundary(i, j).cause_idx)
+                     for i, j in zip(sequence[:-1], sequence[1:]))
+
+    def _subgoals(self, sequence, s, levels, y) -> tuple[np.ndarray, ...]:
+        pairs = zip(sequence[:-1], sequence[1:])
+        return tuple(_frozen(self._subgoal(self._boundary(i, j), float(s_e), y, b))
+                     for (i, j), s_e, b in zip(pairs, s, levels))
+
+    def _subgoal(self, boundary, s: float, y: np.ndarray, level: int = -1) -> np.ndarray:
+        """z_ij(s) on the curve of ``level`` (−1: the level nearest the current y^(ℓ)),
+        moved onto F([z; y^(ℓ)]) = 0 at the current y^(ℓ) (module notes)."""
+        y_l = y[list(boundary.effect_idx)]
+        dk = len(boundary.cause_idx)
+        if len(boundary.curves):
+            curve = boundary.curves[level] if level >= 0 else boundary.curve_for(y_l)
+            z = np.asarray(curve.z(float(np.clip(s, 0.0, curve.s_max))), float)
+        else:  # midway between the free and the in-contact configurations of the events
+            z = np.median(0.5 * (boundary.before[:, :dk] + boundary.after[:, :dk]), axis=0)
+        start = z.copy()
+        f0 = abs(float(boundary.value(np.concatenate([z, y_l]))))
+        for _ in range(_NEWTON):
+            x = np.concatenate([z, y_l])
+            f, g = float(boundary.value(x)), boundary.gradient(x)[:dk]
+            g2 = float(g @ g)
+            if g2 == 0.0 or abs(f) < 1e-9 * np.sqrt(g2):
+                break
+            step = -f / g2 * g
+            z = z + step * min(1.0, self.gamma / max(np.linalg.norm(step), 1e-300))
+        # Kept only when it lands near where it started and closer to F = 0: far from
+        # the data F may have no zero nearby (boundaries fitted to few events).
+        f1 = abs(float(boundary.value(np.concatenate([z, y_l]))))
+        moved = float(np.linalg.norm(z - start))
+        return z if np.all(np.isfinite(z)) and f1 < f0 and moved < _REACH else start
+
+    # ------------------------------------------------------------------ step 5
+
+    def execute(self, world, target, *, max_steps: int = 500, theta0=None,
+                tolerance: float | None = None) -> Result:
+        """Reach ``target`` on ``world`` in closed loop (Algorithm 2, step 5).
+
+        Parameters
+        ----------
+        world
+            Anything with ``step(dtheta) -> y``, ``theta`` and ``observation_names``
+            (and ``reset(theta=...)`` when ``theta0`` is given).
+        target : mapping name → value, or ``(indices, values)``
+            E.g. ``{"ball.x": 1.9}``; the names of one body, all of its coordinates.
+        max_steps : int
+            Control steps before giving up.
+        theta0 : array, optional
+            Reset the world with the arm at θ0 first (objects at their start).
+        tolerance : float, optional
+            ε_d; default the planner's ``tolerance``.
+        """
+        clock = time.perf_counter()
+        eps_d = self.tolerance if tolerance is None else tolerance
+        if not (np.isscalar(eps_d) and np.isfinite(eps_d) and eps_d > 0):
+            raise InvalidInputError(f"tolerance must be a positive number, got {eps_d!r}")
+        if not (isinstance(max_steps, int | np.integer) and max_steps >= 0):
+            raise InvalidInputError(f"max_steps must be a non-negative integer, got "
+                                    f"{max_steps!r}")
+        names = tuple(world.observation_names)
+        if len(names) != self.schema.observation_dim:
+            raise InvalidInputError(f"the world observes {len(names)} variables but the "
+                                    f"schema was learned on {self.schema.observation_dim}")
+        goal = resolve_target(target, self.schema.modes.groups, self.schema.observation_dim,
+                              names=names)
+        if theta0 is not None:
+            y = np.asarray(world.reset(theta=theta0), dtype=float)
+        else:  # observe without moving
+            y = np.asarray(world.step(np.zeros(self.schema.n_joints)), dtype=float)
+        planned = time.perf_counter()
+        plan = self._plan(y, goal)
+        plan_seconds = time.perf_counter() - planned
+
+        run = _Run(self, plan, y, np.asarray(world.theta, dtype=float))
+        for _ in range(max_steps):
+            if goal.error(run.y) < eps_d:
+                break
+            dtheta = run.control(eps_d)
+            y_new = np.asarray(world.step(dtheta), dtype=float)
+            run.observe(np.asarray(world.theta, dtype=float), y_new)
+        error = goal.error(run.y)
+        modes = tuple(int(m) for n, m in enumerate(run.visited)
+                      if n == 0 or m != run.visited[n - 1])
+        trajectory = Trajectory(*(_frozen(np.array(a)) for a in (run.thetas, run.ys)),
+                                _frozen(run.mode_log, dtype=int))
+        return Result(bool(error < eps_d), error, len(run.ys) - 1, modes, trajectory,
+                      run.plan, run.replans, run.fallbacks, run.unplanned, plan_seconds,
+                      time.perf_counter() - clock)
+
+    # ------------------------------------------------------------------ helpers
+
+    def _detect(self, dy: np.ndarray) -> int | None:
+        """The mode whose chain is exactly the set of groups that moved (None: no motion,
+        or a set that is no learned chain)."""
+        modes = self.schema.modes
+        tol = modes.still_tol
+        moved = frozenset(g for g, idx in enumerate(modes.groups)
+                          if np.any(np.abs(dy[list(idx)]) > tol[list(idx)]))
+        if not moved:
+            return None
+        for m, chain in enumerate(modes.modes):
+            if frozenset(chain) == moved:
+                return m
+        return None
+
+    def _rows(self, mode: int, y: np.ndarray, next_mode: int | None, subgoal,
+              extra: float = 0.0):
+        """Eq. 3.44 rows for the boundaries out of ``mode``, normalised to distances.
+
+        Returns the rows (None without any), the boundary of each row, and −∇_k F/‖∇_k F‖
+        of the boundary into ``next_mode`` (None when it is not a row).
+        """
+        values, grads, used, transition = [], [], [], None
+        for b in self.schema.boundaries:
+            if b.source != mode:
+                continue
+            dk = len(b.cause_idx)
+            x = y[list(b.x_idx)]
+            g = b.gradient(x)[:dk]
+            norm = float(np.linalg.norm(g))
+            distance = float(b.value(x)) / max(norm, 1e-300)
+            if not abs(distance) < self.horizon + extra:
+                continue  # out of reach of this step, or F is flat here (no data)
+            if b.target == next_mode:
+                transition = len(values)
+            values.append(distance)
+            grads.append(g / norm)
+            used.append(b)
+        if not values:
+            return None, (), None
+        into = None if transition is None else -grads[transition]
+        rows = BoundaryRows.from_boundaries(
+            np.array(values), np.array(grads), self.eps_b + extra, transition=transition,
+            position=None if transition is None else y[list(used[0].cause_idx)],
+            subgoal=None if transition is None else subgoal, eps_p=self.eps_p,
+            max_step=self.gamma)
+        return rows, tuple(used), into
+
+
+class _Run:
+    """The state of one closed-loop execution: plan, stage, counters, records."""
+
+    def __init__(self, planner: Planner, plan: Plan, y: np.ndarray, theta: np.ndarray):
+        self.p = planner
+        self.plan = plan
+        self.stage = 0  # index into plan.sequence of the current mode
+        self.y = y
+        self.theta = theta
+        self.follow = None  # (boundary, direction of s) while going around a boundary
+        self.stalls = 0  # steps that moved nothing since the last free step: widen margins
+        self.thetas, self.ys, self.mode_log = [theta], [y], [plan.sequence[0]]
+        self.visited = [plan.sequence[0]]
+        self.replans = self.fallbacks = self.unplanned = 0
+
+    @property
+    def mode(self) -> int:
+        return self.plan.sequence[self.stage]
+
+    def control(self, eps_d: float) -> np.ndarray:
+        """Δθ for one control step (5(a)–(c))."""
+        p, plan, y = self.p, self.plan, self.y
+        modes = p.schema.modes
+        chain = modes.modes[self.mode]
+        tip = list(modes.groups[chain[-1]])
+        if self.mode == plan.target_mode:
+            goal, next_mode = plan.target.values, None
+        else:
+            next_mode = plan.sequence[self.stage + 1]
+            goal = p._subgoal(p._boundary(self.mode, next_mode), plan.s[self.stage], y,
+                              plan.levels[self.stage])
+        error = goal - y[tip]
+        distance = float(np.linalg.norm(error))
+        desired = error * min(1.0, p.gamma / max(distance, 1e-12))  # 5(c)-i
+        rows, used, into = p._rows(self.mode, y, next_mode, goal, p.eps_b * self.stalls)
+        if into is not None and distance < p.gamma:
+            desired = desired + (p.gamma - distance) * into  # on the subgoal: go in
+        step = self._around(desired, rows, used, y[tip], goal, next_mode)
+        # 5(c)-ii: down the chain of motion maps to the hand, then to θ.
+        for cause, effect in zip(chain[-2::-1], chain[:0:-1]):
+            step = p.schema.motion_map(cause, effect).displacement(
+                y[list(modes.groups[cause])], y[list(modes.groups[effect])], step)
+        hand = list(modes.groups[chain[0]])
+        dtheta = p.schema.kinematics.displacement(self.theta, y[hand], step)
+        largest = float(np.max(np.abs(dtheta)))
+        if not np.isfinite(largest):
+            return np.zeros_like(self.theta)
+        return dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
+
+    def _around(self, desired, rows, used, position, goal, next_mode) -> np.ndarray:
+        """The mode-keeping step, going around a boundary that blocks the way.
+
+        Where the nearest step keeping every row makes little progress toward the goal (a
+        boundary lies across the straight way), the tip follows that boundary's curve
+        z(s) at the current level (toward the subgoal on the boundary into the next mode;
+        elsewhere toward the curve end nearer the goal) until the straight step is free
+        again.
+        """
+        p = self.p
+        step, active = self._keep(desired, rows)
+        if not active.any():
+            self.follow, self.stalls = None, 0
+            return step
+        length = float(np.linalg.norm(desired))
+        if self.follow is None and float(step @ desired) < 0.3 * length ** 2:
+            blocking = [used[k] for k in rows.index[active] if len(used[k].curves)]
+            if blocking:
+                b = blocking[0]
+                self.follow = (b, self._direction(b, position, goal, next_mode))
+        if self.follow is None:
+            return step
+        b, sign = self.follow
+        if b not in used:
+            self.follow = None
+            return step
+        curve = b.curve_for(self.y[list(b.effect_idx)])
+        s_now = float(curve.nearest_parameter(position))
+        tangent = sign * np.asarray(curve.dz(min(s_now, curve.s_max)), dtype=float)
+        norm = float(np.linalg.norm(tangent))
+        end = curve.s_max if sign > 0 else 0.0
+        if b.target == next_mode:  # the subgoal, in this curve's parameter
+            end = float(curve.nearest_parameter(goal))
+        if norm == 0.0 or sign * (end - s_now) <= 0.0:
+            self.follow, self.stalls = None, 0  # s† or the end of the curve is reached
+            return step
+        return self._keep(p.gamma * tangent / norm, rows)[0]
+
+    def _direction(self, boundary, position, goal, next_mode) -> float:
+        """+1 or −1: the way along the boundary's curve toward the goal."""
+        curve = boundary.curve_for(self.y[list(boundary.effect_idx)])
+        s_now = float(curve.nearest_parameter(position))
+        if boundary.target == next_mode:
+            return 1.0 if float(curve.nearest_parameter(goal)) >= s_now else -1.0
+        ends = curve.z(np.array([0.0, curve.s_max]))
+        return 1.0 if np.linalg.norm(ends[1] - goal) < np.linalg.norm(ends[0] - goal) else -1.0
+
+    def _keep(self, desired: np.ndarray, rows) -> tuple[np.ndarray, np.ndarray]:
+        """keep_step with the fallbacks of the module notes; the step and active rows."""
+        p = self.p
+        if rows is None or rows.n_rows == 0:
+            return desired, np.zeros(0, dtype=bool)
+        try:
+            found = keep_step(desired, rows, max_step=p.gamma, solver=p.solver)
+            return found.delta, found.active
+        except SolverError:
+            self.fallbacks += 1
+        # Inside a margin already: back out toward it by at most half a step per row,
+        # which a step within the bounds can always do.
+        eased = BoundaryRows(rows.values, rows.gradients,
+                             np.minimum(rows.margins, rows.values + 0.5 * p.gamma), rows.index)
+        try:
+            found = keep_step(desired, eased, max_step=p.gamma, solver=p.solver)
+            return found.delta, found.active
+        except SolverError:
+            return np.zeros_like(desired), np.ones(rows.n_rows, dtype=bool)
+
+    def observe(self, theta: np.ndarray, y: np.ndarray) -> None:
+        """Record the step, detect the mode reached and follow or re-plan (5(d))."""
+        detected = self.p._detect(y - self.y)
+        if detected is None:  # commanded but nothing moved: something unlearned blocks
+            self.stalls = min(self.stalls + 1, _MAX_STALLS)
+        self.theta, self.y = theta, y
+        self.thetas.append(theta)
+        self.ys.append(y)
+        self.mode_log.append(-1 if detected is None else detected)
+        if detected is None or detected == self.mode:
+            return
+        self.visited.append(detected)
+        self.follow, self.stalls = None, 0
+        sequence = self.plan.sequence
+        if self.stage + 1 < len(sequence) and detected == sequence[self.stage + 1]:
+            self.stage += 1  # the planned transition
+            return
+        if detected not in sequence[:self.stage]:
+            self.unplanned += 1
+        self._replan(detected)
+
+    def _replan(self, detected: int) -> None:
+        """A contact was lost, or an unplanned mode entered: plan again from here."""
+        self.replans += 1
+        try:
+            self.plan = self.p._plan(self.y, self.plan.target)
+        except UnreachableTargetError:
+            pass  # from here the regions say no: keep the old plan
+        modes = self.p.schema.modes.modes
+        chain = modes[detected]
+        # Control the deepest planned mode whose chain the detected one starts with.
+        fits = [n for n, m in enumerate(self.plan.sequence) if chain[:len(modes[m])] == modes[m]]
+        self.stage = max(fits) if fits else 0
+
+
+def _frozen(x, dtype=float) -> np.ndarray:
+    arr = np.array(x, dtype=dtype)
+    arr.setflags(write=False)
+    return arr

@@ -1,0 +1,255 @@
+"""Planner (Algorithm 2) end to end on the paper's worlds, queries and their errors."""
+
+import ast
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pss_opt as pss
+from pss_opt.plan import Plan, Planner, Result
+from pss_opt.plan.query import resolve_target
+
+
+def _learn(name: str, seed: int = 0):
+    problem = pss.load_problem(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return problem, pss.learn(problem, seed=seed, progress=False)
+
+
+@pytest.fixture(scope="module")
+def case1():
+    return _learn("case1")
+
+
+@pytest.fixture(scope="module")
+def case2():
+    return _learn("case2")
+
+
+class _Watched:
+    """A world that records, after every step, whether the hand touches any object."""
+
+    def __init__(self, world):
+        self.world = world
+        self.touched = []
+        self.gap = []
+
+    observation_names = property(lambda self: self.world.observation_names)
+    theta = property(lambda self: self.world.theta)
+
+    def reset(self, **kwargs):
+        return self.world.reset(**kwargs)
+
+    def step(self, dtheta):
+        y = self.world.step(dtheta)
+        self.touched.append(any("hand" in pair for pair in self.world.touching()))
+        objects = [n for n, _, _ in self.world.bodies() if n != "hand"]
+        self.gap.append(min(self.world.distance("hand", n) for n in objects))
+        return y
+
+
+def _task(problem, name):
+    return next(t for t in problem.tasks if t.name == name)
+
+
+def _run(problem, schema, name, **options):
+    task = _task(problem, name)
+    world = _Watched(problem.make_world(seed=schema.seed))
+    result = Planner(schema, **options).execute(world, dict(task.target), theta0=task.theta0,
+                                                tolerance=task.tolerance, max_steps=400)
+    return world, result
+
+
+# ----------------------------------------------------------------------------- tasks
+
+
+@pytest.mark.parametrize("case, task", [("case1", "reach"), ("case2", "reach-avoiding")])
+def test_reaching_never_touches_an_object(case, task, case1, case2):
+    problem, schema = {"case1": case1, "case2": case2}[case]
+    world, result = _run(problem, schema, task)
+    assert result.success, result
+    assert result.final_error < _task(problem, task).tolerance
+    assert result.modes == (0,)  # the hand alone all the way: mode 1 kept
+    assert not any(world.touched)
+    assert min(world.gap) > 0.0
+    # The hand really is at the target (ground truth, not only the observation).
+    hand = world.world.hand_position()
+    target = np.array([_task(problem, task).target[k] for k in ("hand.x", "hand.y")])
+    assert np.linalg.norm(hand - target) < 0.02
+
+
+def test_case2_straight_line_would_touch_the_ball(case2):
+    """Without the mode-keeping rows (no boundaries) the same reach runs into the ball, so
+    the avoidance above is the planner's doing."""
+    problem, schema = case2
+    blind = pss.BodySchema(**{**schema.__dict__, "boundaries": ()})
+    world, _ = _run(problem, blind, "reach-avoiding")
+    assert any(world.touched)
+
+
+def test_case1_push_box(case1):
+    problem, schema = case1
+    world, result = _run(problem, schema, "push-box")
+    assert result.success
+    assert abs(world.world.object_pose("box")[0] - 0.5) < 0.02
+    assert 1 in result.modes  # the box was pushed (mode 2 of the paper)
+    assert result.plan.sequence == (0, 1)
+
+
+def test_case1_ball_through_the_box(case1):
+    problem, schema = case1
+    world, result = _run(problem, schema, "push-ball-with-box", extrapolate=0.1)
+    chain = schema.modes.modes[result.plan.target_mode]
+    assert len(chain) == 3 and result.plan.sequence[-1] == result.plan.target_mode
+    assert result.success, result
+    assert result.modes[-1] == result.plan.target_mode  # the ball moved by the box
+    assert abs(world.world.object_pose("ball")[0] - 1.9) < 0.02
+
+
+def test_same_seed_same_trajectory(case1):
+    problem, schema = case1
+    _, first = _run(problem, schema, "push-box")
+    _, second = _run(problem, schema, "push-box")
+    np.testing.assert_array_equal(first.trajectory.theta, second.trajectory.theta)
+    np.testing.assert_array_equal(first.trajectory.y, second.trajectory.y)
+    assert first.modes == second.modes
+
+
+def test_result_records_the_trajectory(case1):
+    problem, schema = case1
+    world, result = _run(problem, schema, "reach")
+    assert isinstance(result, Result) and isinstance(result.plan, Plan)
+    n = result.steps
+    assert result.trajectory.theta.shape == (n + 1, schema.n_joints)
+    assert result.trajectory.y.shape == (n + 1, schema.observation_dim)
+    np.testing.assert_allclose(result.trajectory.theta[-1], world.world.theta)
+    assert result.execute_seconds >= result.plan_seconds >= 0.0
+    with pytest.raises(ValueError):
+        result.trajectory.y[0, 0] = 1.0  # frozen
+
+
+# ----------------------------------------------------------------------------- plan
+
+
+def test_plan_of_a_hand_target_keeps_mode_1(case2):
+    problem, schema = case2
+    world = problem.make_world(seed=0)
+    y0 = world.reset(theta=_task(problem, "reach-avoiding").theta0)
+    hand = list(schema.modes.groups[0])
+    names = world.observation_names
+    values = [1.4 if names[a] == "hand.x" else 0.4 for a in hand]
+    plan = Planner(schema).plan(y0, (hand, values))
+    assert plan.sequence == (0,) and plan.target_mode == 0
+    assert plan.subgoals == () and plan.s.shape == (0,)
+    assert plan.region == "raw" and 0.0 <= plan.margin <= 1.0
+
+
+def test_plan_subgoal_lies_on_the_boundary(case1):
+    problem, schema = case1
+    world = problem.make_world(seed=0)
+    y0 = world.reset()
+    box = schema.modes.groups[1]
+    plan = Planner(schema).plan(y0, (list(box), [0.5]))
+    assert plan.sequence == (0, 1)
+    boundary = next(b for b in schema.boundaries if (b.source, b.target) == (0, 1))
+    x = np.concatenate([plan.subgoals[0], y0[list(boundary.effect_idx)]])
+    # On F = 0 to within a millimetre (F / |∇F| is a distance).
+    assert abs(boundary.value(x)) / np.linalg.norm(boundary.gradient(x)[:2]) < 1e-3
+    assert plan.subgoal_indices == (tuple(boundary.cause_idx),)
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+def test_unknown_name_lists_the_names(case1):
+    problem, schema = case1
+    world = problem.make_world(seed=0)
+    with pytest.raises(pss.UnknownNameError, match="hand.x"):
+        Planner(schema).execute(world, {"cup.x": 1.0})
+
+
+@pytest.mark.parametrize("target, match", [
+    ({"ball.x": 0.9}, "every variable"),                        # half of a 2-D ball
+    ({"hand.x": 1.0, "hand.y": 0.3, "ball.x": 0.9, "ball.y": 0.2}, "one body"),
+    ({"ball.x": float("nan"), "ball.y": 0.2}, "finite"),
+    ({"ball.x": np.inf, "ball.y": 0.2}, "finite"),
+])
+def test_bad_targets(case2, target, match):
+    problem, schema = case2
+    with pytest.raises(pss.InvalidInputError, match=match):
+        Planner(schema).execute(problem.make_world(seed=0), target)
+
+
+def test_bad_index_targets(case2):
+    problem, schema = case2
+    planner = Planner(schema)
+    y0 = problem.make_world(seed=0).reset()
+    ball = list(schema.modes.groups[1])
+    with pytest.raises(pss.InvalidInputError, match="one value per index"):
+        planner.plan(y0, (ball, [0.9]))
+    with pytest.raises(pss.InvalidInputError, match="lie in"):
+        planner.plan(y0, ([0, 9], [0.9, 0.1]))
+    with pytest.raises(pss.InvalidInputError, match="y0"):
+        planner.plan(y0[:-1], (ball, [0.9, 0.4]))
+
+
+def test_unreachable_target_names_the_nearest_point(case2):
+    problem, schema = case2
+    y0 = problem.make_world(seed=0).reset()
+    hand = list(schema.modes.groups[0])
+    with pytest.raises(pss.UnreachableTargetError, match="nearest reachable point") as err:
+        Planner(schema).plan(y0, (hand, [5.0, 5.0]))
+    # The arm reaches 1.6 from its base at the origin: the nearest point is near that circle.
+    assert 1.4 < np.linalg.norm(err.value.nearest) < 1.7
+    assert err.value.distance == pytest.approx(np.linalg.norm(
+        np.array([5.0, 5.0]) - err.value.nearest), rel=1e-6)
+
+
+def test_bad_options(case1):
+    _, schema = case1
+    for options in ({"region": "cloud"}, {"gamma": 0.0}, {"eps_b": -1.0}, {"eps_p": np.nan}):
+        with pytest.raises(pss.InvalidInputError):
+            Planner(schema, **options)
+
+
+def test_resolve_target_orders_values_by_group():
+    groups = ((3, 1), (0, 2))
+    target = resolve_target(([2, 0], [5.0, 7.0]), groups, 4)
+    assert target.group == 1 and target.indices == (0, 2)
+    np.testing.assert_array_equal(target.values, [7.0, 5.0])
+    with pytest.raises(pss.InvalidInputError, match="names"):
+        resolve_target({"a": 1.0}, groups, 4)
+
+
+# ----------------------------------------------------------------------------- import rule
+
+
+def _imports(path: Path, package: str) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = package.split(".")
+            if node.level:
+                base = base[:len(base) - node.level + 1]
+            prefix = ".".join(base + ([node.module] if node.module else []))
+            module = prefix if node.level else node.module
+            names.add(module)
+            names |= {f"{module}.{a.name}" for a in node.names}
+    return names
+
+
+def test_plan_imports_nothing_from_world_or_problem():
+    plan = Path(pss.__file__).parent / "plan"
+    files = sorted(plan.glob("*.py"))
+    assert {"planner.py", "query.py"} <= {f.name for f in files}
+    for path in files:
+        for name in _imports(path, "pss_opt.plan"):
+            assert name.split(".")[:2] not in (["pss_opt", "world"], ["pss_opt", "problem"]), \
+                f"{path.name} imports {name}"
+    # The parser resolves relative imports (else the check would test nothing).
+    assert "pss_opt.opt" in _imports(plan / "planner.py", "pss_opt.plan")
