@@ -17,8 +17,8 @@ import numpy as np
 
 from ..errors import InvalidInputError, SolverError, UnknownNameError
 
-__all__ = ["Status", "SolveInfo", "Backend", "register", "available_solvers", "get_backend",
-           "check_status", "as_finite_array", "PROBLEMS"]
+__all__ = ["Status", "SolveInfo", "CVXPY_STATUS", "Backend", "register", "available_solvers",
+           "get_backend", "check_status", "as_finite_array", "PROBLEMS"]
 
 PROBLEMS = ("svm", "contour", "ellipsoid", "keep_step")
 
@@ -33,6 +33,18 @@ class Status(enum.Enum):
     MAX_ITERATIONS = "max_iterations"
     NUMERICAL_ERROR = "numerical_error"
     ERROR = "error"
+
+
+# CVXPY's problem statuses onto the shared set (every CVXPY-backed solver uses this).
+CVXPY_STATUS = {
+    "optimal": Status.OPTIMAL,
+    "optimal_inaccurate": Status.ALMOST_OPTIMAL,
+    "infeasible": Status.INFEASIBLE,
+    "infeasible_inaccurate": Status.INFEASIBLE,
+    "unbounded": Status.UNBOUNDED,
+    "unbounded_inaccurate": Status.UNBOUNDED,
+    "user_limit": Status.MAX_ITERATIONS,
+}
 
 
 @dataclass(frozen=True)

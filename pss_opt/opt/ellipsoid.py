@@ -38,7 +38,15 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import InvalidInputError
-from ._base import SolveInfo, Status, as_finite_array, check_status, get_backend, register
+from ._base import (
+    CVXPY_STATUS,
+    SolveInfo,
+    Status,
+    as_finite_array,
+    check_status,
+    get_backend,
+    register,
+)
 
 __all__ = ["Ellipsoid", "PaperParams", "AffineForm", "min_volume_ellipsoid"]
 
@@ -540,15 +548,6 @@ def _affine_fit(root: np.ndarray, offset: np.ndarray, info: SolveInfo) -> _Fit:
     return _Fit(np.zeros(dim), np.eye(dim), info)
 
 
-_CVXPY_STATUS = {
-    "optimal": Status.OPTIMAL,
-    "optimal_inaccurate": Status.ALMOST_OPTIMAL,
-    "infeasible": Status.INFEASIBLE,
-    "infeasible_inaccurate": Status.INFEASIBLE,
-    "unbounded": Status.UNBOUNDED,
-    "unbounded_inaccurate": Status.UNBOUNDED,
-    "user_limit": Status.MAX_ITERATIONS,
-}
 
 
 @register("ellipsoid", "cvxpy", requires=("cvxpy", "clarabel"),
@@ -572,7 +571,7 @@ def _solve_cvxpy(z: np.ndarray, *, solver_options: Mapping[str, Any] | None = No
     stats = problem.solver_stats
     iterations = (stats.num_iters or 0) if stats is not None else 0
     value = problem.value if problem.value is not None else math.nan
-    info = SolveInfo("cvxpy", _CVXPY_STATUS.get(raw, Status.ERROR), str(raw),
+    info = SolveInfo("cvxpy", CVXPY_STATUS.get(raw, Status.ERROR), str(raw),
                      float(value), int(iterations), seconds)
     if root.value is None or offset.value is None:
         return _Fit(np.zeros(dim), np.eye(dim), replace(info, status=Status.ERROR)

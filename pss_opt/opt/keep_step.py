@@ -36,7 +36,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInputError
-from ._base import SolveInfo, Status, as_finite_array, check_status, get_backend, register
+from ._base import (
+    CVXPY_STATUS,
+    SolveInfo,
+    Status,
+    as_finite_array,
+    check_status,
+    get_backend,
+    register,
+)
 from ._clarabel import make_settings, map_status
 
 __all__ = ["BoundaryRows", "Step", "keep_step"]
@@ -431,15 +439,6 @@ class _CvxpyQP:
         return raw, seconds, c * np.array(self.x.value, float), lam, np.asarray(nu, float)
 
 
-_CVXPY_STATUS = {
-    "optimal": Status.OPTIMAL,
-    "optimal_inaccurate": Status.ALMOST_OPTIMAL,
-    "infeasible": Status.INFEASIBLE,
-    "infeasible_inaccurate": Status.INFEASIBLE,
-    "unbounded": Status.UNBOUNDED,
-    "unbounded_inaccurate": Status.UNBOUNDED,
-    "user_limit": Status.MAX_ITERATIONS,
-}
 
 
 @register("keep_step", "cvxpy", requires=("cvxpy",),
@@ -451,7 +450,7 @@ def _solve_cvxpy(desired, rows, upper) -> Step:
     stats = qp.problem.solver_stats
     iterations = (stats.num_iters or 0) if stats is not None else 0
     return _result("cvxpy", desired, rows, np.zeros_like(desired) if delta is None else delta,
-                   raw, _CVXPY_STATUS.get(raw, Status.NUMERICAL_ERROR), iterations, seconds,
+                   raw, CVXPY_STATUS.get(raw, Status.NUMERICAL_ERROR), iterations, seconds,
                    lam, nu)
 
 

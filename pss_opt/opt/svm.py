@@ -47,7 +47,15 @@ from functools import partial
 import numpy as np
 
 from ..errors import InvalidInputError
-from ._base import SolveInfo, Status, as_finite_array, check_status, get_backend, register
+from ._base import (
+    CVXPY_STATUS,
+    SolveInfo,
+    Status,
+    as_finite_array,
+    check_status,
+    get_backend,
+    register,
+)
 
 __all__ = ["KernelSVM", "fit_svm"]
 
@@ -471,21 +479,12 @@ def _qp_cvxpy(M: np.ndarray, nu: float) -> _QPSolution:
     except cp.error.SolverError as exc:
         return _QPSolution(np.zeros(len(M)), Status.ERROR, str(exc), 0)
     stats = problem.solver_stats
-    status = _CVXPY_STATUS.get(problem.status, Status.ERROR)
+    status = CVXPY_STATUS.get(problem.status, Status.ERROR)
     x = u.value if u.value is not None else np.zeros(len(M))
     return _QPSolution(np.asarray(x, float), status, problem.status,
                        int(getattr(stats, "num_iters", 0) or 0))
 
 
-_CVXPY_STATUS = {
-    "optimal": Status.OPTIMAL,
-    "optimal_inaccurate": Status.ALMOST_OPTIMAL,
-    "infeasible": Status.INFEASIBLE,
-    "infeasible_inaccurate": Status.INFEASIBLE,
-    "unbounded": Status.UNBOUNDED,
-    "unbounded_inaccurate": Status.UNBOUNDED,
-    "user_limit": Status.MAX_ITERATIONS,
-}
 
 
 def _qp_casadi(M: np.ndarray, nu: float, *, settings: Mapping | None) -> _QPSolution:
