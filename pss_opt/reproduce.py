@@ -144,28 +144,12 @@ def _figure(world, task, result, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .viz import draw_world
+    from .viz import plot_trajectory
 
-    names = list(world.observation_names)
-    Y = result.trajectory.y
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    draw_world(world, ax, title=f"{world.problem.name} {task.name}: "
-                                f"{'success' if result.success else 'failed'}, "
-                                f"error {result.final_error:.3f}, {result.steps} steps")
-    for body in world.problem.body_names:
-        if f"{body}.x" not in names:
-            continue
-        x = Y[:, names.index(f"{body}.x")]
-        y = Y[:, names.index(f"{body}.y")] if f"{body}.y" in names else \
-            np.full(len(x), world.object_pose(body)[1])
-        ax.plot(x, y, "-", lw=1.2, label=f"{body} path", zorder=6)
-    for goal, indices in zip(result.plan.subgoals, result.plan.subgoal_indices):
-        xy = {names[a]: v for a, v in zip(indices, goal)}
-        body = names[indices[0]].split(".")[0]
-        if f"{body}.x" in xy and f"{body}.y" in xy:  # a subgoal of a body in the plane
-            ax.plot(xy[f"{body}.x"], xy[f"{body}.y"], "+", color="magenta", ms=10, mew=2,
-                    zorder=7)
-    ax.legend(fontsize=7, loc="best")
+    plot_trajectory(world, result, ax=ax, title=f"{world.problem.name} {task.name}: "
+                    f"{'success' if result.success else 'failed'}, "
+                    f"error {result.final_error:.3f}, {result.steps} steps")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -115,7 +115,7 @@ def kinematics(schema, problem, *, n: int = 1000, seed: int = 0,
     if not (isinstance(step, int | float | np.floating) and np.isfinite(step) and step > 0):
         raise InvalidInputError(f"step must be a positive length in metres, got {step!r}")
     world = problem.make_world(seed=schema.seed)
-    xy = _hand_columns(schema, world)
+    xy = hand_columns(schema, world)
     arm = world.arm
 
     rng = np.random.default_rng(seed)
@@ -151,7 +151,7 @@ def kinematics(schema, problem, *, n: int = 1000, seed: int = 0,
         dtheta_rms=rms(np.linalg.norm(reference, axis=1)))
 
 
-def _hand_columns(schema, world) -> np.ndarray:
+def hand_columns(schema, world) -> np.ndarray:
     """Which learned hand coordinate is Pinocchio's x and which its y."""
     if (schema.n_joints, schema.observation_dim) != (world.n_joints, world.observation_dim):
         raise InvalidInputError(f"the schema has {schema.n_joints} joints and "

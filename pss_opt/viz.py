@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw_world", "save_world_figure", "plot_boundary", "plot_regions",
-           "save_schema_figures"]
+__all__ = ["draw_world", "save_world_figure", "plot_trajectory", "plot_boundary",
+           "plot_regions", "save_schema_figures"]
 
 
 def _outline(spec, pose, n: int = 48) -> list[np.ndarray]:
@@ -67,6 +67,33 @@ def draw_world(world, ax=None, *, title: str | None = None):
     ax.set_title(title or f"{problem.name}: {problem.description}", fontsize=9)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]" if problem.plane == "horizontal" else "height [m]")
+    return ax
+
+
+def plot_trajectory(world, result, *, ax=None, title: str | None = None):
+    """A task like the paper's Fig. 18–20, 26–27, 29–30: the world at the end of a
+    planner run, the path of the hand and of every body, and the plan's subgoals (+)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4.5))
+    names = list(world.observation_names)
+    Y = result.trajectory.y
+    draw_world(world, ax, title=title)
+    for body in world.problem.body_names:
+        if f"{body}.x" not in names:
+            continue
+        x = Y[:, names.index(f"{body}.x")]
+        y = Y[:, names.index(f"{body}.y")] if f"{body}.y" in names else \
+            np.full(len(x), world.object_pose(body)[1])
+        ax.plot(x, y, "-", lw=1.2, label=f"{body} path", zorder=6)
+    for goal, indices in zip(result.plan.subgoals, result.plan.subgoal_indices):
+        xy = {names[a]: v for a, v in zip(indices, goal)}
+        body = names[indices[0]].split(".")[0]
+        if f"{body}.x" in xy and f"{body}.y" in xy:  # a subgoal of a body in the plane
+            ax.plot(xy[f"{body}.x"], xy[f"{body}.y"], "+", color="magenta", ms=10, mew=2,
+                    zorder=7)
+    ax.legend(fontsize=7, loc="best")
     return ax
 
 
