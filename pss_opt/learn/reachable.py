@@ -51,6 +51,7 @@ import enum
 import functools
 import math
 import time
+import warnings
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -60,7 +61,7 @@ import numpy as np
 import scipy.linalg
 from scipy.spatial import cKDTree
 
-from ..errors import InvalidInputError, UnknownNameError
+from ..errors import InvalidInputError, SolverError, UnknownNameError
 from ..opt._base import as_finite_array, get_backend
 from ..opt.ellipsoid import Ellipsoid, PaperParams, min_volume_ellipsoid
 from .log import ExplorationLog
@@ -766,6 +767,23 @@ def _thin(points: np.ndarray, radius: float) -> np.ndarray:
     return np.array(kept, dtype=int)
 
 
+# Used when the chosen solver fails: the first-order method always returns an answer.
+FALLBACK_SOLVER = "todd-yildirim"
+
+
+def _ellipsoid(points: np.ndarray, solver: str, regularize) -> Ellipsoid:
+    """Eq. 3.40 with ``solver``; if it fails, warn and solve with the fallback solver, so
+    that one ill-conditioned database does not stop the whole fit."""
+    try:
+        return min_volume_ellipsoid(points, solver=solver, regularize=regularize)
+    except SolverError as exc:
+        if solver == FALLBACK_SOLVER:
+            raise
+        warnings.warn(f"{exc}; solved again with {FALLBACK_SOLVER!r}", RuntimeWarning,
+                      stacklevel=3)
+        return min_volume_ellipsoid(points, solver=FALLBACK_SOLVER, regularize=regularize)
+
+
 def _families(databases, bins, min_samples: int, regularize, solver) -> list[EllipsoidFamily]:
     """Ellipsoids per bin (Eq. 3.40) and their linear fit over s (Eq. 3.41–3.42)."""
     members = defaultdict(list)
@@ -777,8 +795,7 @@ def _families(databases, bins, min_samples: int, regularize, solver) -> list[Ell
         which = sorted(which, key=lambda i: databases[i].s[-1])
         ellipsoids, rows, reference = [], [], None
         for i in which:
-            ell = min_volume_ellipsoid(databases[i].points, solver=solver,
-                                       regularize=regularize)
+            ell = _ellipsoid(databases[i].points, solver, regularize)
             reference = ell.to_paper(reference=reference)
             ellipsoids.append(ell)
             rows.append(np.concatenate([np.log(reference.lambdas), reference.psi,

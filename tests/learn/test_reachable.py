@@ -570,3 +570,26 @@ def test_fit_is_deterministic():
     for a, b in zip(again.families, regions.families, strict=True):
         np.testing.assert_array_equal(a.slope, b.slope)
         np.testing.assert_array_equal(a.intercept, b.intercept)
+
+
+def test_a_failing_ellipsoid_solver_falls_back_with_a_warning(monkeypatch):
+    """One ill-conditioned database must not stop the fit: the fallback solves it."""
+    import pss_opt.learn.reachable as reachable
+    from pss_opt.errors import SolverError
+    from pss_opt.opt import Status
+
+    real = reachable.min_volume_ellipsoid
+    calls = []
+
+    def flaky(points, *, solver, regularize):
+        calls.append(solver)
+        if solver == "clarabel":
+            raise SolverError("clarabel", Status.NUMERICAL_ERROR, "InsufficientProgress")
+        return real(points, solver=solver, regularize=regularize)
+
+    monkeypatch.setattr(reachable, "min_volume_ellipsoid", flaky)
+    points = np.random.default_rng(0).normal(size=(40, 2))
+    with pytest.warns(RuntimeWarning, match="todd-yildirim"):
+        ell = reachable._ellipsoid(points, "clarabel", 0.1)
+    assert calls == ["clarabel", "todd-yildirim"]
+    assert np.all(ell.contains(points, tol=1e-6))
