@@ -210,10 +210,15 @@ class _Reader:
         if not isinstance(value, Mapping):
             self.fail(key, "a table")
         if allowed:
-            unknown = sorted(set(value) - set(allowed))
-            if unknown:
-                self.fail(f"{key}.{unknown[0]}", f"not a known key; allowed: {', '.join(allowed)}")
+            self.known(value, key, allowed)
         return value
+
+    def known(self, table: Mapping, key: str, allowed: tuple[str, ...]) -> None:
+        """Reject the first key of ``table`` not in ``allowed`` (typos are errors)."""
+        unknown = sorted(set(table) - set(allowed))
+        if unknown:
+            where = f"{key}.{unknown[0]}" if key else unknown[0]
+            self.fail(where, f"not a known key; allowed: {', '.join(allowed)}")
 
     def _get(self, data: Mapping, key: str, required: bool, default, leaf: str | None = None):
         leaf = key.rsplit(".", 1)[-1] if leaf is None else leaf
@@ -281,9 +286,7 @@ class _Reader:
     def problem(self, data: Mapping) -> Problem:
         top = ("name", "description", "plane", "floor", "noise", "arm", "hand", "objects",
                "schedule", "tasks")
-        unknown = sorted(set(data) - set(top))
-        if unknown:
-            self.fail(unknown[0], f"not a known key; allowed: {', '.join(top)}")
+        self.known(data, "", top)
         name = self.string(data, "name", default=self.path.stem)
         plane = self.string(data, "plane", choices=PLANES)
         floor = self.number(data, "floor") if "floor" in data else None
@@ -362,9 +365,7 @@ class _Reader:
             self.fail(key, "a table")
         allowed = ("name", "shape", "radius", "size", "vertices", "legs", "thickness", "start",
                    "start_range", "sticky")
-        unknown = sorted(set(t) - set(allowed))
-        if unknown:
-            self.fail(f"{key}.{unknown[0]}", f"not a known key; allowed: {', '.join(allowed)}")
+        self.known(t, key, allowed)
         name = self.string(t, f"{key}.name")
         if not name.isidentifier():
             self.fail(f"{key}.name", f"an identifier (letters, digits, _), got {name!r}")
@@ -401,9 +402,7 @@ class _Reader:
             if not isinstance(s, Mapping):
                 self.fail(key, "a table")
             allowed = ("kind", "steps", "reset_interval", "depth", "keep")
-            unknown = sorted(set(s) - set(allowed))
-            if unknown:
-                self.fail(f"{key}.{unknown[0]}", f"not a known key; allowed: {', '.join(allowed)}")
+            self.known(s, key, allowed)
             stages.append(Stage(
                 kind=self.string(s, f"{key}.kind", choices=STAGE_KINDS),
                 steps=self.integer(s, f"{key}.steps", minimum=1),
@@ -423,9 +422,7 @@ class _Reader:
             if not isinstance(t, Mapping):
                 self.fail(key, "a table")
             allowed = ("name", "target", "tolerance", "theta0", "description")
-            unknown = sorted(set(t) - set(allowed))
-            if unknown:
-                self.fail(f"{key}.{unknown[0]}", f"not a known key; allowed: {', '.join(allowed)}")
+            self.known(t, key, allowed)
             target = _flatten(self.table(t, f"{key}.target"))
             if not target:
                 self.fail(f"{key}.target", "at least one '<body>.<coordinate>' = value")
