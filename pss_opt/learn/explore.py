@@ -9,14 +9,19 @@ Two stage kinds, both driven by the problem file's schedule:
 ``explore`` (``depth`` d)
     Aim at a learned boundary, then explore the mode reached while keeping it (section 4,
     procedures 3 and 5 of each case). The boundary is aimed at through the learner's own
-    experience: an observed onset of a chain of d bodies (or, before one was ever seen, of
-    the deepest chain seen so far), chosen for the episode start most like the current
-    one, is approached by following the hand's recorded path with the learned inverse
-    kinematics G_{θ,hand} (Eq. 3.14). In the mode reached, the hand keeps pushing along
-    its approach direction with a random perturbation of the direction at every step, so
-    the chain's tip keeps moving (the mode is kept) while its motion varies; the episode
-    restarts when the mode has been lost for ``patience`` steps (section 4.1: "explorations
-    are initialized when the robot fails to keep the mode").
+    experience. Each episode first picks a push direction d of the chain's tip toward the
+    frontier of where the tip was seen so far (the least-visited ray from its current
+    configuration), then an observed onset of a chain of d bodies (or, before one was
+    ever seen, of the deepest chain seen so far) from an episode start like the current
+    one, whose first tip motion points most along d and whose recorded hand path is short
+    enough to leave half the episode for the push. That path is followed with the learned
+    inverse kinematics G_{θ,hand} (Eq. 3.14). In the mode reached the tip is pushed along
+    d, slowly and randomly turning, by steering the hand in the chain's learned contact
+    frame so the push stays straight instead of sliding off the body; the episode
+    restarts when the mode has been lost for ``patience`` steps (section 4.1:
+    "explorations are initialized when the robot fails to keep the mode"). Pushes toward
+    the frontier in every direction, pulls toward the robot included, spread the
+    reachable regions (section 3.6) over the space the chain can actually cover.
 
 Everything here sees only θ, Δθ and **y** as arrays; the joint limits are the robot's own.
 """
@@ -27,10 +32,13 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .log import ExplorationLog
 from .modes import ModeStructure, find_modes
 from .motion_map import MotionMap
+
+_FAST = 0.06  # hand step (per control step) between the waypoints of a recorded path
 
 __all__ = ["Recorder", "babble", "explore", "Experience", "kinematics_map"]
 
@@ -114,12 +122,12 @@ def kinematics_map(log: ExplorationLog, hand) -> MotionMap:
 @dataclass(frozen=True, eq=False)
 class Experience:
     """What exploration so far says about reaching chains: modes, the learned inverse
-    kinematics G_{θ,hand}, motion maps G_{k,ℓ} of observed contacts, and the observed
-    onsets of chains (episode start, onset sample, chain)."""
+    kinematics G_{θ,hand}, the contact frame of every chain (:meth:`frame`) and the
+    observed onsets of chains (episode start, onset sample, chain)."""
 
     modes: ModeStructure
     inverse_kinematics: MotionMap
-    maps: dict
+    frames: dict
     onsets: tuple[tuple[int, int, tuple[int, ...]], ...]
     log: ExplorationLog
 
@@ -128,47 +136,87 @@ class Experience:
         modes = find_modes(log.y, log.starts)
         hand = list(modes.groups[0])
         ik = kinematics_map(log, hand)
-        maps = {}
-        for chain in modes.modes:
-            for cause, effect in zip(chain[:-1], chain[1:]):
-                mask = modes.in_contact(cause, effect)
-                if (cause, effect) not in maps and np.count_nonzero(mask) > 2 * len(
-                        modes.groups[cause]) + 2:
-                    maps[cause, effect] = MotionMap().fit(
-                        log.y[mask][:, list(modes.groups[cause])],
-                        log.y[mask][:, list(modes.groups[effect])])
+        frames = {}
+        for index, chain in enumerate(modes.modes):
+            tip = list(modes.groups[chain[-1]])
+            steps = np.flatnonzero((modes.mode_of == index) & ~log.starts)
+            if len(steps) > 2 * len(tip) + 2:
+                d_hand = log.y[steps][:, hand] - log.y[steps - 1][:, hand]
+                d_tip = log.y[steps][:, tip] - log.y[steps - 1][:, tip]
+                gain = np.linalg.lstsq(d_hand, d_tip, rcond=None)[0].T  # Δtip ≈ A Δhand
+                u, _, vt = np.linalg.svd(gain, full_matrices=False)
+                frames[chain] = u @ vt
         episode_start = np.maximum.accumulate(np.where(log.starts, np.arange(len(log)), 0))
         onsets = tuple((int(episode_start[tr.t]), tr.t, modes.modes[tr.target])
                        for tr in modes.transitions
                        if len(modes.modes[tr.target]) > len(modes.modes[tr.source]))
-        return cls(modes, ik, maps, onsets, log)
+        return cls(modes, ik, frames, onsets, log)
+
+    def frame(self, chain: tuple[int, ...]) -> np.ndarray | None:
+        """Q, the orthogonal factor of the least-squares gain A of Δtip ≈ A Δhand over
+        the chain's steps (None before enough were seen).
+
+        A pushed body moves along the contact normal, so A is the frame change from the
+        hand's coordinates to the tip's times a symmetric positive gain (the mean of the
+        normals' outer products); its orthogonal polar factor is that frame change alone,
+        whatever the mix of contact directions seen.
+        """
+        return self.frames.get(chain)
+
+    def first_move(self, onset: int, tip: list[int], steps: int = 3) -> np.ndarray:
+        """How the tip moved over the first ``steps`` steps of an onset (same episode)."""
+        later = np.flatnonzero(self.log.starts[onset + 1:onset + steps])
+        end = onset + (int(later[0]) if len(later) else steps - 1)
+        end = min(end, len(self.log) - 1)
+        return self.log.y[end, tip] - self.log.y[onset - 1, tip]
+
+    def frontier(self, chain: tuple[int, ...], tip_now: np.ndarray, first_moves: np.ndarray,
+                 rng: np.random.Generator, *, candidates: int = 24, radius: float = 0.05,
+                 reach: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+        """A push direction of the chain's tip toward where it was seldom seen, and its
+        cosine with each onset's first move.
+
+        Random unit directions are scored by the fraction of points along a ray of
+        length ``reach`` from ``tip_now`` farther than ``radius`` from every visited
+        configuration of the tip (novelty), times (1 + cos)/2 for the best aligned onset
+        (a direction no recorded contact starts toward is less likely to be pushable).
+        """
+        tip = list(self.modes.groups[chain[-1]])
+        moving_tip = np.array([m >= 0 and self.modes.modes[m][-1] == chain[-1]
+                               for m in self.modes.mode_of])
+        visited = self.log.y[moving_tip][:, tip]
+        dirs = rng.normal(size=(candidates, len(tip)))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        r = np.arange(1, int(reach / radius) + 1) * radius
+        points = tip_now + r[:, None, None] * dirs[None]  # (n_r, candidates, dim)
+        if len(visited):
+            dist = cKDTree(visited).query(points.reshape(-1, len(tip)))[0]
+            novelty = (dist.reshape(len(r), candidates) > radius).mean(axis=0)
+        else:
+            novelty = np.ones(candidates)
+        cosine = dirs @ first_moves.T  # (candidates, onsets)
+        k = int(np.argmax(novelty * (1.0 + cosine.max(axis=1)) / 2.0))
+        return dirs[k], cosine[k]
 
     def depth_now(self, y_prev: np.ndarray, y: np.ndarray) -> int:
         """How many groups moved in the last step (the depth of the current chain)."""
         moving = np.abs(y - y_prev) > self.modes.still_tol
         return sum(bool(moving[list(g)].any()) for g in self.modes.groups)
 
-    def hand_step(self, y: np.ndarray, chain: tuple[int, ...], d_tip: np.ndarray):
-        """Δhand realising Δy of the chain's tip, down the motion maps (Alg. 2, 5(c)-ii);
-        None when a map of the chain is not learned yet."""
-        d = d_tip
-        for cause, effect in zip(chain[-2::-1], chain[:0:-1]):
-            gmap = self.maps.get((cause, effect))
-            if gmap is None:
-                return None
-            d = gmap.displacement(y[list(self.modes.groups[cause])],
-                                  y[list(self.modes.groups[effect])], d)
-        return d
-
 
 def explore(rec: Recorder, *, steps: int, reset_interval: int,
             depth: int, stage: int, rng: np.random.Generator, lower: np.ndarray,
-            upper: np.ndarray, max_step: float, speed: float = 0.02, wobble: float = 0.3,
-            patience: int = 8) -> None:
+            upper: np.ndarray, max_step: float, speed: float = 0.04, wobble: float = 0.05,
+            patience: int = 8, gain: float = 2.0, candidates: int = 24) -> None:
     """Aim at the onset of a ``depth``-body chain, then explore that mode keeping it.
 
-    ``speed`` is the step γ of the chain's tip (Algorithm 2, 5(c)-i), ``wobble`` the
-    standard deviation (rad) of the random turn of its direction per step.
+    Each episode picks a push direction d of the chain's tip toward the frontier of its
+    visited configurations (:meth:`Experience.frontier`), then the recorded onset whose
+    first tip motion points most along d, follows its hand path and pushes the tip along
+    d (:func:`_push`). ``speed`` is the step γ of the hand (Algorithm 2, 5(c)-i),
+    ``wobble`` the standard deviation (rad) of the random turn of d per step, ``gain``
+    the steering gain that keeps the tip moving along d, ``candidates`` the number of
+    random directions scored per episode.
     """
     done = 0
     while done < steps:
@@ -183,28 +231,39 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
                    lower=lower, upper=upper, max_step=max_step)
             done += budget
             continue
+        chain = onsets[int(rng.integers(len(onsets)))][2]
+        onsets = [o for o in onsets if o[2] == chain]
         hand = list(experience.modes.groups[0])
+        tip = list(experience.modes.groups[chain[-1]])
         others = np.setdiff1d(np.arange(len(y)), hand)
         log_y = experience.log.y
-        # A recorded onset whose episode started like this one (object starts vary), of
-        # those one reached by a short hand path.
+        # Onsets of episodes that started like this one (object starts vary) whose hand
+        # path leaves at least half the episode for the push, and the direction each
+        # first moved the tip in.
         gap = np.array([np.linalg.norm(log_y[s, others] - y[others]) for s, _, _ in onsets])
         length = np.array([np.linalg.norm(np.diff(log_y[s:t + 1][:, hand], axis=0),
                                           axis=1).sum() for s, t, _ in onsets])
         similar = np.flatnonzero(gap <= gap.min() + 0.05)
-        shortest = similar[np.argsort(length[similar], kind="stable")[:3]]
-        first, onset, chain = onsets[int(rng.choice(shortest))]
+        cheap = similar[length[similar] / _FAST <= budget / 2]
+        if len(cheap) == 0:
+            cheap = similar[np.argsort(length[similar], kind="stable")[:3]]
+        first_moves = np.array([_unit(experience.first_move(onsets[k][1], tip))
+                                for k in cheap])
+        direction, cosine = experience.frontier(chain, y[tip], first_moves, rng,
+                                                candidates=candidates)
+        first, onset, _ = onsets[int(rng.choice(cheap[cosine >= cosine.max() - 0.1]))]
         used = _follow(rec, experience, log_y[first:onset + 1][:, hand], budget, stage,
                        max_step, hand)
-        tip = list(experience.modes.groups[chain[-1]])
-        used += _push(rec, experience, chain, log_y[onset, tip] - log_y[onset - 1, tip],
+        used += _push(rec, experience, chain, direction,
                       log_y[onset, hand] - log_y[onset - 1, hand], budget - used, stage, rng,
-                      speed, wobble, patience, max_step)
+                      speed, wobble, patience, max_step, gain)
         done += used + 1  # the reset sample counts as one of the episode's steps
 
 
 def _ik_step(ik: MotionMap, theta, hand_now, d_hand, max_step):
-    return np.clip(ik.displacement(theta, hand_now, d_hand), -max_step, max_step)
+    """Δθ for Δhand, scaled (not clipped per joint, see :func:`babble`) to ``max_step``."""
+    step = ik.displacement(theta, hand_now, d_hand)
+    return step * min(1.0, max_step / max(np.abs(step).max(), 1e-12))
 
 
 def _waypoints(path: np.ndarray, spacing: float, approach: int) -> np.ndarray:
@@ -217,7 +276,7 @@ def _waypoints(path: np.ndarray, spacing: float, approach: int) -> np.ndarray:
     return np.array(kept + list(path[-approach:]))
 
 
-def _follow(rec, experience, path, budget, stage, max_step, hand, *, fast: float = 0.06,
+def _follow(rec, experience, path, budget, stage, max_step, hand, *, fast: float = _FAST,
             slow: float = 0.02, approach: int = 4) -> int:
     """Follow a recorded hand path with the learned inverse kinematics: quickly through
     its thinned waypoints, slowly along its last ``approach`` samples."""
@@ -255,23 +314,34 @@ def _turn(direction: np.ndarray, rng, wobble: float) -> np.ndarray:
 
 
 def _push(rec, experience, chain, direction, hand_direction, budget, stage, rng, speed,
-          wobble, patience, max_step) -> int:
-    """Move the chain's tip along a slowly, randomly turning direction (through the
-    motion maps when learned; else the hand continues its approach) while the chain
-    keeps moving; stop after ``patience`` steps without the whole chain moving."""
+          wobble, patience, max_step, gain) -> int:
+    """Move the chain's tip along a slowly, randomly turning direction d while the chain
+    keeps moving; stop after ``patience`` steps without the whole chain moving.
+
+    The hand moves along Qᵀ v, Q the chain's contact frame (:meth:`Experience.frame`) and
+    v = d + gain (m - d), m the direction the tip moved in the last step: a pushed body
+    moves along the contact normal, so steering the hand toward the side the tip escapes
+    to turns that normal back onto d (stable for gain > 1) and the push goes straight
+    instead of sliding off. Before a frame is learned the hand keeps its approach.
+    """
     hand = list(experience.modes.groups[0])
+    tip = list(experience.modes.groups[chain[-1]])
+    frame = experience.frame(chain)
     direction, hand_direction = _unit(direction), _unit(hand_direction)
     used, lost, y = 0, 0, rec.last_y
+    moved = direction
     while used < budget - 1 and lost < patience:
         direction = _turn(direction, rng, wobble)
-        d_hand = experience.hand_step(y, chain, speed * direction)
-        if d_hand is None or not np.all(np.isfinite(d_hand)):
-            # No map of this contact yet: the hand keeps on along its approach.
+        if frame is None:
             hand_direction = _turn(hand_direction, rng, wobble)
-            d_hand = speed * hand_direction
+        else:
+            hand_direction = _unit(frame.T @ (direction + gain * (moved - direction)))
         y_prev = y
-        y = rec.step(_ik_step(experience.inverse_kinematics, rec.theta, y[hand], d_hand,
-                              max_step), stage)
+        y = rec.step(_ik_step(experience.inverse_kinematics, rec.theta, y[hand],
+                              speed * hand_direction, max_step), stage)
         used += 1
-        lost = 0 if experience.depth_now(y_prev, y) >= len(chain) else lost + 1
+        if experience.depth_now(y_prev, y) >= len(chain):
+            lost, moved = 0, _unit(y[tip] - y_prev[tip])
+        else:
+            lost, moved = lost + 1, direction
     return used
