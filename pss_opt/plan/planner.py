@@ -34,6 +34,10 @@ Decisions where the paper is silent:
   levels than now (Eq. 3.32) or are only near the target (``extrapolate``), is planned by
   backward chaining: the subgoal on the boundary into its mode becomes the target of the
   body before it. Such a plan has region ``"chained"``: reachability is not checked by data.
+- In the target mode of a direct push (hand → tip, both of one dimension) the tip's step
+  is not converted by the motion map (Eq. 3.14 averages the pushes it has seen and cannot
+  push beyond them: the body slides off the hand) but steered along the learned contact
+  frame, as in exploration (:meth:`_Run._push`). Longer chains keep the motion maps.
 - When the keep-step QP is infeasible (already inside a margin), the step retries with
   zero margins, then moves straight back out along the violated rows' gradients; each
   counts as a fallback.
@@ -56,6 +60,7 @@ __all__ = ["Planner", "Plan", "Result", "Trajectory"]
 _NEWTON = 20  # Newton steps moving a subgoal onto F = 0
 _MAX_STALLS = 10  # margins widen by ε_b per step that moved nothing, up to this many
 _REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
+_STEER = 2.0  # g of the push steering (Run._push), > 1 for a straight push
 
 
 @dataclass(frozen=True, eq=False)
@@ -211,6 +216,7 @@ class Planner:
         self.extrapolate = extrapolate
         self.horizon = horizon
         self.max_joint_step = max_joint_step
+        self._frames: dict[int, np.ndarray | None] = {}
         self._check_options()
 
     def _check_options(self) -> None:
@@ -424,6 +430,29 @@ class Planner:
 
     # ------------------------------------------------------------------ helpers
 
+    def _frame(self, mode: int) -> np.ndarray | None:
+        """Q, the orthogonal polar factor of the least-squares gain A of Δtip ≈ A Δhand over
+        the logged steps in ``mode``. A is the frame change from the hand's coordinates to
+        the tip's times the mean outer product of the contact normals; Q is the frame
+        change alone, whatever the mix of contact directions seen. None unless the hand
+        pushes the tip directly (chains of two bodies of one dimension: through a third
+        body the normal is not the hand's) with enough logged steps."""
+        if mode not in self._frames:
+            modes, log = self.schema.modes, self.schema.log
+            chain = modes.modes[mode]
+            hand, tip = list(modes.groups[chain[0]]), list(modes.groups[chain[-1]])
+            steps = np.flatnonzero((modes.mode_of == mode) & ~log.starts)
+            steps = steps[steps > 0]
+            frame = None
+            if len(chain) == 2 and len(hand) == len(tip) and len(steps) > 2 * len(tip) + 2:
+                d_hand = log.y[steps][:, hand] - log.y[steps - 1][:, hand]
+                d_tip = log.y[steps][:, tip] - log.y[steps - 1][:, tip]
+                gain = np.linalg.lstsq(d_hand, d_tip, rcond=None)[0].T
+                u, _, vt = np.linalg.svd(gain)
+                frame = u @ vt
+            self._frames[mode] = frame
+        return self._frames[mode]
+
     def _detect(self, dy: np.ndarray) -> int | None:
         """The mode whose chain is exactly the set of groups that moved (None: no motion,
         or a set that is no learned chain)."""
@@ -510,16 +539,42 @@ class _Run:
         if into is not None and distance < p.gamma:
             desired = desired + (p.gamma - distance) * into  # on the subgoal: go in
         step = self._around(desired, rows, used, y[tip], goal, next_mode)
-        # 5(c)-ii: down the chain of motion maps to the hand, then to θ.
-        for cause, effect in zip(chain[-2::-1], chain[:0:-1]):
-            step = p.schema.motion_map(cause, effect).displacement(
-                y[list(modes.groups[cause])], y[list(modes.groups[effect])], step)
         hand = list(modes.groups[chain[0]])
+        frame = p._frame(self.mode) if self.mode == plan.target_mode else None
+        if frame is not None:
+            step = self._push(frame, step, tip)
+        else:  # 5(c)-ii: down the chain of motion maps to the hand, then to θ.
+            for cause, effect in zip(chain[-2::-1], chain[:0:-1]):
+                step = p.schema.motion_map(cause, effect).displacement(
+                    y[list(modes.groups[cause])], y[list(modes.groups[effect])], step)
         dtheta = p.schema.kinematics.displacement(self.theta, y[hand], step)
         largest = float(np.max(np.abs(dtheta)))
         if not np.isfinite(largest):
             return np.zeros_like(self.theta)
         return dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
+
+    def _push(self, frame: np.ndarray, step: np.ndarray, tip: list[int]) -> np.ndarray:
+        """The hand's step that pushes the tip along ``step``, steered by its last motion.
+
+        The hand moves along Qᵀ v, Q the orthogonal factor of the least-squares gain
+        Δtip ≈ A Δhand of the mode (:meth:`Planner._frame`) and v = d + g (m − d), d the
+        desired direction of the tip and m the direction it moved in the last step. A
+        pushed body moves along the contact normal, so steering the hand toward the side
+        the tip escapes to turns that normal back onto d (stable for g > 1): the push goes
+        straight where the averaging motion maps slide off the body.
+        """
+        length = float(np.linalg.norm(step))
+        if length == 0.0:
+            return np.zeros(frame.shape[1])
+        d = step / length
+        m = d
+        if len(self.ys) > 1 and self.mode_log[-1] == self.mode:
+            moved = self.ys[-1][tip] - self.ys[-2][tip]
+            norm = float(np.linalg.norm(moved))
+            if norm > 0.0:
+                m = moved / norm
+        v = d + _STEER * (m - d)
+        return length * (frame.T @ v) / max(float(np.linalg.norm(v)), 1e-300)
 
     def _around(self, desired, rows, used, position, goal, next_mode) -> np.ndarray:
         """The mode-keeping step, going around a boundary that blocks the way.

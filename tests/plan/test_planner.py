@@ -109,6 +109,36 @@ def test_case1_ball_through_the_box(case1):
     assert abs(world.world.object_pose("ball")[0] - 1.9) < 0.02
 
 
+def test_case2_push_ball_goes_straight(case2):
+    """The ball is pushed from (0.9, 0.5) to (0.86, 0.04), nearly along −y: the steered
+    push along the contact frame keeps it on the way (the averaging motion maps let it
+    slide off to the side and the contact was lost)."""
+    problem, schema = case2
+    world, result = _run(problem, schema, "push-ball", extrapolate=0.1)
+    assert result.success, result
+    assert result.modes == (0, 1) and result.replans == 0
+    target = np.array([_task(problem, "push-ball").target[k] for k in ("ball.x", "ball.y")])
+    ball = np.array(world.world.object_pose("ball")[:2])
+    assert np.linalg.norm(ball - target) < _task(problem, "push-ball").tolerance
+
+
+def test_contact_frame_is_the_frame_change(case1, case2):
+    """Hand and ball are both observed in world x, y: the polar factor of the learned
+    push gain is the permutation between the two groups' index orders."""
+    problem, schema = case2
+    names = problem.make_world(seed=schema.seed).observation_names
+    planner = Planner(schema)
+    pushing = next(m for m, chain in enumerate(schema.modes.modes) if len(chain) == 2)
+    hand, tip = (schema.modes.groups[g] for g in schema.modes.modes[pushing])
+    axis = [[names[a].split(".")[1] for a in group] for group in (tip, hand)]
+    expected = np.array([[float(t == h) for h in axis[1]] for t in axis[0]])
+    np.testing.assert_allclose(planner._frame(pushing), expected, atol=0.1)
+    assert planner._frame(0) is None  # the hand alone: nothing is pushed
+    # Case 1 observes the box by x only: no square frame, the motion maps are used.
+    _, schema1 = case1
+    assert all(Planner(schema1)._frame(m) is None for m in range(len(schema1.modes.modes)))
+
+
 def test_same_seed_same_trajectory(case1):
     problem, schema = case1
     _, first = _run(problem, schema, "push-box")
