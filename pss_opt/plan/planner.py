@@ -61,6 +61,9 @@ _NEWTON = 20  # Newton steps moving a subgoal onto F = 0
 _MAX_STALLS = 10  # margins widen by ε_b per step that moved nothing, up to this many
 _REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
 _STEER = 2.0  # g of the push steering (Run._push), > 1 for a straight push
+_GRIP_MIN = 4  # steps in a mode before its tip's Jacobian in θ is fitted (Run._grip_step)
+_GRIP_WINDOW = 8  # the latest steps it is fitted to (it varies with θ)
+_GRIP_PROGRESS = 0.3  # below this fraction of the desired step, go into the next boundary
 
 
 @dataclass(frozen=True, eq=False)
@@ -540,6 +543,10 @@ class _Run:
             desired = desired + (p.gamma - distance) * into  # on the subgoal: go in
         step = self._around(desired, rows, used, y[tip], goal, next_mode)
         hand = list(modes.groups[chain[0]])
+        if max(len(modes.groups[g]) for g in chain) > len(hand):
+            dtheta = self._grip_step(step, tip, next_mode)
+            if dtheta is not None:
+                return dtheta
         frame = p._frame(self.mode) if self.mode == plan.target_mode else None
         if frame is not None:
             step = self._push(frame, step, tip)
@@ -552,6 +559,45 @@ class _Run:
         if not np.isfinite(largest):
             return np.zeros_like(self.theta)
         return dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
+
+    def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
+                   ) -> np.ndarray | None:
+        """Δθ moving the tip along ``step`` through its Jacobian in θ for the grip in force.
+
+        Through a body with more coordinates than the hand (e.g. one stuck to it at a grip
+        that differs per episode) the tip's pose is a function of θ alone on a manifold of
+        the arm's dimension, which the motion maps, averaged over every grip, do not know.
+        J = ∂y^(tip)/∂θ is fitted by least squares to the steps since the mode was entered
+        (None until there are enough of them). Where the least-squares step makes little
+        progress (the subgoal is off that manifold), the tip goes into the next boundary
+        along −Jᵀ∇F instead, i.e. toward contact wherever this grip allows it.
+        """
+        mode_log = np.asarray(self.mode_log)
+        other = np.flatnonzero((mode_log != self.mode) & (mode_log != -1))
+        first = int(other[-1]) + 1 if other.size else 1
+        first = max(first, len(self.ys) - _GRIP_WINDOW)
+        if len(self.ys) - first <= _GRIP_MIN:
+            return None
+        thetas, ys = np.asarray(self.thetas[first:]), np.asarray(self.ys[first:])
+        d_theta, d_tip = np.diff(thetas, axis=0), np.diff(ys[:, tip], axis=0)
+        gram = d_theta.T @ d_theta
+        if np.linalg.matrix_rank(gram, tol=1e-6 * max(float(np.trace(gram)), 1e-300)) \
+                < len(self.theta):
+            return None
+        jac = np.linalg.solve(gram, d_theta.T @ d_tip).T  # (tip, θ)
+        dtheta = np.linalg.lstsq(jac, step, rcond=None)[0]
+        achieved = jac @ dtheta
+        length = float(np.linalg.norm(step))
+        if next_mode is not None and float(achieved @ step) < _GRIP_PROGRESS * length ** 2:
+            b = self.p._boundary(self.mode, next_mode)
+            descent = -jac.T @ b.gradient(self.y[list(b.x_idx)])[:len(tip)]  # −Jᵀ∇_k F
+            norm = float(np.linalg.norm(descent))
+            if norm > 0.0:
+                dtheta = descent / norm * self.p._joint_step
+        largest = float(np.max(np.abs(dtheta)))
+        if not np.isfinite(largest) or largest == 0.0:
+            return None
+        return dtheta * min(1.0, self.p._joint_step / largest)
 
     def _push(self, frame: np.ndarray, step: np.ndarray, tip: list[int]) -> np.ndarray:
         """The hand's step that pushes the tip along ``step``, steered by its last motion.
