@@ -52,7 +52,7 @@ from .keep_step import BoundaryRows, keep_step
 from .svm import fit_svm
 
 __all__ = ["Instance", "Row", "ComparisonTable", "compare", "learned_instances",
-           "synthetic_instances"]
+           "executed_instances", "synthetic_instances"]
 
 
 # --------------------------------------------------------------------------- results
@@ -468,6 +468,19 @@ def synthetic_instances(problem: str, sizes: Sequence[int], *, seed: int = 0,
         raise InvalidInputError(f"sizes must be positive integers, got {sizes}")
     rng = np.random.default_rng(seed)
     return tuple(build(int(size), rng, **options) for size in sizes)
+
+
+def executed_instances(result, *, label: str = "", most: int = 40) -> list[Instance]:
+    """keep_step instances met while executing a task: the mode-keeping QPs a planner
+    :class:`~pss_opt.plan.Result` recorded (``result.keep_steps``), at most ``most`` of
+    them, evenly spaced over the run."""
+    calls = list(result.keep_steps)
+    if not calls:
+        return []
+    chosen = np.unique(np.linspace(0, len(calls) - 1, min(most, len(calls))).astype(int))
+    prefix = f"{label} " if label else ""
+    return [Instance("keep_step", f"{prefix}step {i}", calls[i][1].n_rows,
+                     (calls[i][0], calls[i][1]), {"max_step": calls[i][2]}) for i in chosen]
 
 
 def _check_builder_options(build: Callable, problem: str, options: Mapping) -> None:

@@ -157,6 +157,8 @@ class Result:
         Transitions into modes that were not next in the plan.
     plan_seconds, execute_seconds : float
         Time of the first plan query (steps 1–4) and of the whole execution.
+    keep_steps : tuple of (desired, BoundaryRows, max_step)
+        Every mode-keeping QP met on the way (Alg. 1 / Eq. 3.44), for solver comparisons.
     """
 
     success: bool
@@ -170,6 +172,7 @@ class Result:
     unplanned: int
     plan_seconds: float
     execute_seconds: float
+    keep_steps: tuple = field(default=(), repr=False)
 
 
 class Planner:
@@ -429,7 +432,7 @@ class Planner:
                                 _frozen(run.mode_log, dtype=int))
         return Result(bool(error < eps_d), error, len(run.ys) - 1, modes, trajectory,
                       run.plan, run.replans, run.fallbacks, run.unplanned, plan_seconds,
-                      time.perf_counter() - clock)
+                      time.perf_counter() - clock, tuple(run.keep_calls))
 
     # ------------------------------------------------------------------ helpers
 
@@ -518,6 +521,7 @@ class _Run:
         self.thetas, self.ys, self.mode_log = [theta], [y], [plan.sequence[0]]
         self.visited = [plan.sequence[0]]
         self.replans = self.fallbacks = self.unplanned = 0
+        self.keep_calls = []  # (desired, rows, max_step) of every keep-step QP
 
     @property
     def mode(self) -> int:
@@ -674,6 +678,7 @@ class _Run:
         p = self.p
         if rows is None or rows.n_rows == 0:
             return desired, np.zeros(0, dtype=bool)
+        self.keep_calls.append((np.array(desired, dtype=float), rows, p.gamma))
         try:
             found = keep_step(desired, rows, max_step=p.gamma, solver=p.solver)
             return found.delta, found.active

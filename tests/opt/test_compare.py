@@ -250,3 +250,22 @@ def test_bad_input_is_a_clear_error():
         cmp.synthetic_instances("svm", [10], bogus=1)
     with pytest.raises(PssError):
         cmp.synthetic_instances("lasso", [10])
+
+
+def test_keep_step_instances_met_while_executing_a_task():
+    """The QPs the planner solved pushing case 2's ball: exact solvers agree on them."""
+    problem = pss.load_problem("case2")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        schema = pss.learn(problem, seed=0, progress=False)
+    task = next(t for t in problem.tasks if t.name == "reach-avoiding")
+    result = pss.Planner(schema).execute(problem.make_world(seed=0), dict(task.target),
+                                         theta0=task.theta0, tolerance=task.tolerance)
+    assert result.success and result.keep_steps  # avoiding the ball needs its boundary row
+    instances = cmp.executed_instances(result, label="case2 reach", most=10)
+    assert 1 <= len(instances) <= 10
+    assert all(i.problem == "keep_step" and i.size == i.args[1].n_rows for i in instances)
+    table = cmp.compare(instances, solvers=["clarabel", "osqp"], reference="clarabel",
+                        repeats=1)
+    osqp = [r for r in table.rows if r.solver == "osqp"]
+    assert osqp and all(r.status is Status.OPTIMAL and r.difference < 1e-5 for r in osqp)
