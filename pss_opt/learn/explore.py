@@ -36,7 +36,7 @@ from scipy.spatial import cKDTree
 
 from .log import ExplorationLog
 from .modes import ModeStructure, find_modes
-from .motion_map import MotionMap
+from .motion_map import MotionMap, contact_frame
 
 _FAST = 0.06  # hand step (per control step) between the waypoints of a recorded path
 
@@ -136,16 +136,8 @@ class Experience:
         modes = find_modes(log.y, log.starts)
         hand = list(modes.groups[0])
         ik = kinematics_map(log, hand)
-        frames = {}
-        for index, chain in enumerate(modes.modes):
-            tip = list(modes.groups[chain[-1]])
-            steps = np.flatnonzero((modes.mode_of == index) & ~log.starts)
-            if len(steps) > 2 * len(tip) + 2:
-                d_hand = log.y[steps][:, hand] - log.y[steps - 1][:, hand]
-                d_tip = log.y[steps][:, tip] - log.y[steps - 1][:, tip]
-                gain = np.linalg.lstsq(d_hand, d_tip, rcond=None)[0].T  # Δtip ≈ A Δhand
-                u, _, vt = np.linalg.svd(gain, full_matrices=False)
-                frames[chain] = u @ vt
+        frames = {chain: frame for index, chain in enumerate(modes.modes)
+                  if (frame := contact_frame(log, modes, index)) is not None}
         episode_start = np.maximum.accumulate(np.where(log.starts, np.arange(len(log)), 0))
         onsets = tuple((int(episode_start[tr.t]), tr.t, modes.modes[tr.target])
                        for tr in modes.transitions
@@ -153,14 +145,8 @@ class Experience:
         return cls(modes, ik, frames, onsets, log)
 
     def frame(self, chain: tuple[int, ...]) -> np.ndarray | None:
-        """Q, the orthogonal factor of the least-squares gain A of Δtip ≈ A Δhand over
-        the chain's steps (None before enough were seen).
-
-        A pushed body moves along the contact normal, so A is the frame change from the
-        hand's coordinates to the tip's times a symmetric positive gain (the mean of the
-        normals' outer products); its orthogonal polar factor is that frame change alone,
-        whatever the mix of contact directions seen.
-        """
+        """The chain's :func:`~pss_opt.learn.motion_map.contact_frame` (None before
+        enough steps were seen)."""
         return self.frames.get(chain)
 
     def first_move(self, onset: int, tip: list[int], steps: int = 3) -> np.ndarray:

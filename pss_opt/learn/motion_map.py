@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 from ..errors import InvalidInputError
 from ..opt._base import as_finite_array
 
-__all__ = ["MotionMap"]
+__all__ = ["MotionMap", "contact_frame"]
 
 _METHODS = ("paper", "local-linear")
 _CUTOFF = 5.0  # kernels are truncated below exp(-5²/2) ≈ 4e-6 of their peak
@@ -277,3 +277,25 @@ def _blocks(func, a: np.ndarray, b: np.ndarray | None):
     if isinstance(parts[0], tuple):
         return tuple(np.concatenate(p) for p in zip(*parts, strict=True))
     return np.concatenate(parts)
+
+
+def contact_frame(log, modes, mode: int) -> np.ndarray | None:
+    """Q, the orthogonal polar factor of the least-squares gain A of Δtip ≈ A Δhand over
+    the logged steps in ``mode`` (None with too few steps).
+
+    A pushed body moves along the contact normal, so A is the frame change from the
+    hand's coordinates to the tip's times a symmetric positive gain (the mean of the
+    normals' outer products); its polar factor is that frame change alone, whatever the
+    mix of contact directions seen.
+    """
+    chain = modes.modes[mode]
+    hand, tip = list(modes.groups[chain[0]]), list(modes.groups[chain[-1]])
+    steps = np.flatnonzero((modes.mode_of == mode) & ~np.asarray(log.starts))
+    steps = steps[steps > 0]
+    if len(steps) <= 2 * len(tip) + 2:
+        return None
+    d_hand = log.y[steps][:, hand] - log.y[steps - 1][:, hand]
+    d_tip = log.y[steps][:, tip] - log.y[steps - 1][:, tip]
+    gain = np.linalg.lstsq(d_hand, d_tip, rcond=None)[0].T
+    u, _, vt = np.linalg.svd(gain, full_matrices=False)
+    return u @ vt

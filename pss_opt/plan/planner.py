@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInputError, SolverError, UnknownNameError, UnreachableTargetError
+from ..learn.motion_map import contact_frame
 from ..opt import BoundaryRows, keep_step
 from ..opt._base import as_finite_array
 from .query import Target, resolve_target
@@ -437,25 +438,16 @@ class Planner:
     # ------------------------------------------------------------------ helpers
 
     def _frame(self, mode: int) -> np.ndarray | None:
-        """Q, the orthogonal polar factor of the least-squares gain A of Δtip ≈ A Δhand over
-        the logged steps in ``mode``. A is the frame change from the hand's coordinates to
-        the tip's times the mean outer product of the contact normals; Q is the frame
-        change alone, whatever the mix of contact directions seen. None unless the hand
-        pushes the tip directly (chains of two bodies of one dimension: through a third
-        body the normal is not the hand's) with enough logged steps."""
+        """The :func:`~pss_opt.learn.motion_map.contact_frame` of ``mode``, cached; None
+        unless the hand pushes the tip directly (chains of two bodies of one dimension:
+        through a third body the normal is not the hand's)."""
         if mode not in self._frames:
-            modes, log = self.schema.modes, self.schema.log
+            modes = self.schema.modes
             chain = modes.modes[mode]
-            hand, tip = list(modes.groups[chain[0]]), list(modes.groups[chain[-1]])
-            steps = np.flatnonzero((modes.mode_of == mode) & ~log.starts)
-            steps = steps[steps > 0]
+            hand, tip = modes.groups[chain[0]], modes.groups[chain[-1]]
             frame = None
-            if len(chain) == 2 and len(hand) == len(tip) and len(steps) > 2 * len(tip) + 2:
-                d_hand = log.y[steps][:, hand] - log.y[steps - 1][:, hand]
-                d_tip = log.y[steps][:, tip] - log.y[steps - 1][:, tip]
-                gain = np.linalg.lstsq(d_hand, d_tip, rcond=None)[0].T
-                u, _, vt = np.linalg.svd(gain)
-                frame = u @ vt
+            if len(chain) == 2 and len(hand) == len(tip):
+                frame = contact_frame(self.schema.log, modes, mode)
             self._frames[mode] = frame
         return self._frames[mode]
 
