@@ -61,6 +61,8 @@ __all__ = ["Planner", "Plan", "Result", "Trajectory"]
 _NEWTON = 20  # Newton steps moving a subgoal onto F = 0
 _MAX_STALLS = 10  # margins widen by ε_b per step that moved nothing, up to this many
 _REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
+_ROUTE_POINTS = 41  # samples of a curve followed around a boundary (Run._route)
+_LEVEL_STEP = 0.02  # continuation step of a subgoal between levels, units of y^(ℓ)
 _STEER = 2.0  # g of the push steering (Run._push), > 1 for a straight push
 _GRIP_MIN = 4  # steps in a mode before its tip's Jacobian in θ is fitted (Run._grip_step)
 _GRIP_WINDOW = 8  # the latest steps it is fitted to (it varies with θ)
@@ -360,23 +362,51 @@ class Planner:
         if len(boundary.curves):
             curve = boundary.curves[level] if level >= 0 else boundary.curve_for(y_l)
             z = np.asarray(curve.z(float(np.clip(s, 0.0, curve.s_max))), float)
+            fixed = np.asarray(curve.fixed, float)
         else:  # midway between the free and the in-contact configurations of the events
             z = np.median(0.5 * (boundary.before[:, :dk] + boundary.after[:, :dk]), axis=0)
+            fixed = np.median(boundary.after[:, dk:], axis=0)
         start = z.copy()
-        f0 = abs(float(boundary.value(np.concatenate([z, y_l]))))
-        for _ in range(_NEWTON):
-            x = np.concatenate([z, y_l])
-            f, g = float(boundary.value(x)), boundary.gradient(x)[:dk]
-            g2 = float(g @ g)
-            if g2 == 0.0 or abs(f) < 1e-9 * np.sqrt(g2):
-                break
-            step = -f / g2 * g
-            z = z + step * min(1.0, self.gamma / max(np.linalg.norm(step), 1e-300))
+        z = self._transport(boundary, z[None], fixed, y_l)[0]
         # Kept only when it lands near where it started and closer to F = 0: far from
         # the data F may have no zero nearby (boundaries fitted to few events).
+        f0 = abs(float(boundary.value(np.concatenate([start, y_l]))))
         f1 = abs(float(boundary.value(np.concatenate([z, y_l]))))
         moved = float(np.linalg.norm(z - start))
-        return z if np.all(np.isfinite(z)) and f1 < f0 and moved < _REACH else start
+        reach = _REACH + float(np.linalg.norm(y_l - fixed))
+        return z if np.all(np.isfinite(z)) and f1 <= f0 and moved < reach else start
+
+    def _transport(self, boundary, z: np.ndarray, fixed: np.ndarray, y_l: np.ndarray
+                   ) -> np.ndarray:
+        """Points z (n, dim k) of F = 0 at level ``fixed`` carried to F = 0 at ``y_l``.
+
+        Continuation along the boundary manifold in steps of ``_LEVEL_STEP``: predictor
+        dz = −∇_k F (∇_ℓ F · dℓ)/‖∇_k F‖² (the implicit function F(z, ℓ) = 0), corrector
+        Newton steps along ∇_k F, each at most γ long.
+        """
+        dk = len(boundary.cause_idx)
+        z = np.array(z, dtype=float)
+        d_level = np.asarray(y_l, float) - fixed
+        n_levels = max(1, int(np.ceil(float(np.linalg.norm(d_level)) / _LEVEL_STEP)))
+        for a in np.linspace(0.0, 1.0, n_levels + 1)[1:]:
+            level = np.broadcast_to(fixed + a * d_level, (len(z), len(fixed)))
+            if n_levels > 1:
+                g_all = boundary.gradient(np.hstack([z, level]))
+                g, g2 = g_all[:, :dk], np.sum(g_all[:, :dk] ** 2, axis=1)
+                rate = np.where(g2 > 0.0, (g_all[:, dk:] @ d_level) / n_levels
+                                / np.maximum(g2, 1e-300), 0.0)
+                z = z - g * rate[:, None]
+            for _ in range(_NEWTON):
+                x = np.hstack([z, level])
+                f, g = np.atleast_1d(boundary.value(x)), boundary.gradient(x)[:, :dk]
+                g2 = np.sum(g ** 2, axis=1)
+                busy = (g2 > 0.0) & (np.abs(f) >= 1e-9 * np.sqrt(g2))
+                if not busy.any():
+                    break
+                step = np.where(busy[:, None], -(f / np.maximum(g2, 1e-300))[:, None] * g, 0.0)
+                norm = np.linalg.norm(step, axis=1)
+                z = z + step * np.minimum(1.0, self.gamma / np.maximum(norm, 1e-300))[:, None]
+        return z
 
     # ------------------------------------------------------------------ step 5
 
@@ -514,6 +544,7 @@ class _Run:
         self.visited = [plan.sequence[0]]
         self.replans = self.fallbacks = self.unplanned = 0
         self.keep_calls = []  # (desired, rows, max_step) of every keep-step QP
+        self._routes = {}  # the last route of _route and its key
 
     @property
     def mode(self) -> int:
@@ -644,6 +675,8 @@ class _Run:
         if b not in used:
             self.follow = None
             return step
+        if b.target == next_mode and len(b.curves):
+            return self._along_route(b, rows, step, position, goal)
         curve = b.curve_for(self.y[list(b.effect_idx)])
         s_now = float(curve.nearest_parameter(position))
         tangent = sign * np.asarray(curve.dz(min(s_now, curve.s_max)), dtype=float)
@@ -655,6 +688,35 @@ class _Run:
             self.follow, self.stalls = None, 0  # s† or the end of the curve is reached
             return step
         return self._keep(p.gamma * tangent / norm, rows)[0]
+
+    def _along_route(self, b, rows, step, position, goal) -> np.ndarray:
+        """Toward the subgoal along the curve of the planned level, carried to the
+        current level (:meth:`Planner._transport`): where the bodies are now, the curve
+        of their own level may cover only the part of the boundary seen there."""
+        route = self._route(b)
+        i_now = int(np.argmin(np.linalg.norm(route - position, axis=1)))
+        i_goal = int(np.argmin(np.linalg.norm(route - goal, axis=1)))
+        if i_now == i_goal:
+            self.follow, self.stalls = None, 0
+            return step
+        ahead = route[int(np.clip(i_now + 2 * np.sign(i_goal - i_now), 0, len(route) - 1))]
+        heading = ahead - position
+        norm = float(np.linalg.norm(heading))
+        if norm == 0.0:
+            return step
+        return self._keep(self.p.gamma * heading / norm, rows)[0]
+
+    def _route(self, b) -> np.ndarray:
+        """Points along the planned level's curve of ``b`` carried to the current level."""
+        y_l = self.y[list(b.effect_idx)]
+        level = self.plan.levels[self.stage]
+        key = (id(b), level, tuple(np.round(y_l, 3)))
+        if self._routes.get("key") != key:
+            curve = b.curves[level] if level >= 0 else b.curve_for(y_l)
+            points = np.asarray(curve.z(np.linspace(0.0, curve.s_max, _ROUTE_POINTS)), float)
+            self._routes = {"key": key, "route": self.p._transport(
+                b, points, np.asarray(curve.fixed, float), y_l)}
+        return self._routes["route"]
 
     def _direction(self, boundary, position, goal, next_mode) -> float:
         """+1 or −1: the way along the boundary's curve toward the goal."""

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import pss_opt as pss
 from pss_opt.plan import Plan, Planner, Result
@@ -209,6 +211,39 @@ def test_plan_subgoal_lies_on_the_boundary(case1):
     # On F = 0 to within a millimetre (F / |∇F| is a distance).
     assert abs(boundary.value(x)) / np.linalg.norm(boundary.gradient(x)[:2]) < 1e-3
     assert plan.subgoal_indices == (tuple(boundary.cause_idx),)
+
+
+class _TranslatingCircle:
+    """F(z, ℓ) = r² − ‖z − (ℓ, 0)‖²: a circle of radius r that moves with ℓ along x."""
+
+    cause_idx = (0, 1)
+
+    def __init__(self, r):
+        self.r = r
+
+    def value(self, x):
+        x = np.atleast_2d(x)
+        return self.r ** 2 - (x[:, 0] - x[:, 2]) ** 2 - x[:, 1] ** 2
+
+    def gradient(self, x):
+        x = np.atleast_2d(x)
+        u = x[:, 0] - x[:, 2]
+        return np.column_stack([-2 * u, -2 * x[:, 1], 2 * u])
+
+
+@given(r=st.floats(0.05, 0.5), shift=st.floats(-0.4, 0.4), start=st.floats(-1.0, 1.0))
+@settings(max_examples=30, deadline=None)
+def test_subgoals_are_carried_along_the_boundary_to_the_current_level(case1, r, shift, start):
+    # Continuation (Planner._transport): points of F = 0 at one level end on F = 0 at
+    # another, and the point facing the motion moves with the body.
+    planner = Planner(case1[1])
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 7) + (np.pi if shift < 0 else 0.0)
+    z = np.column_stack([start + r * np.cos(angles), r * np.sin(angles)])  # centre (start, 0)
+    carried = planner._transport(_TranslatingCircle(r), z, np.array([start]),
+                                 np.array([start + shift]))
+    on = np.linalg.norm(carried - [start + shift, 0.0], axis=1)
+    np.testing.assert_allclose(on, r, atol=1e-6)
+    np.testing.assert_allclose(carried[3], z[3] + [shift, 0.0], atol=1e-6)
 
 
 # ----------------------------------------------------------------------------- errors
