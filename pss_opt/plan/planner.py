@@ -23,8 +23,14 @@ Decisions where the paper is silent:
   variables with the driver held still, it would forbid pushing the tip away from its
   driver, i.e. pushing at all; contact is kept by the motion maps instead.
 - Subgoals are recomputed at every step at the current y^(ℓ) (5(a): b_0 is the level
-  nearest y^(ℓ)(t)) and moved onto F([z; y^(ℓ)(t)]) = 0 by Newton steps along ∇_k F, so a
-  curve fitted at a nearby level still gives a point of the boundary where the body is now.
+  nearest y^(ℓ)(t)) and carried onto F([z; y^(ℓ)(t)]) = 0 by continuation from the curve's
+  level (predictor along the implicit function F(z, ℓ) = 0, Newton corrector along ∇_k F),
+  so a curve fitted at another level still gives a point of the boundary where the body
+  is now. Going around the boundary into the next mode follows the planned level's curve
+  carried the same way (the current level's curve may cover only part of the body).
+- A contact that was just lost is regained where it was: while the effect body is still
+  where the last step in contact left it, the subgoal is the tip's configuration at that
+  step (an observed point of the boundary at exactly this level).
   A boundary without curves (too few events per level) gets its subgoal the same way, from
   the median contact configuration of its events.
 - Close to its subgoal the tip keeps moving into the boundary (along −∇_k F): the subgoal
@@ -545,6 +551,7 @@ class _Run:
         self.replans = self.fallbacks = self.unplanned = 0
         self.keep_calls = []  # (desired, rows, max_step) of every keep-step QP
         self._routes = {}  # the last route of _route and its key
+        self.contacts = {}  # id(boundary) -> (y^(k), y^(ℓ)) of the last step in its target
 
     @property
     def mode(self) -> int:
@@ -560,8 +567,10 @@ class _Run:
             goal, next_mode = plan.target.values, None
         else:
             next_mode = plan.sequence[self.stage + 1]
-            goal = p._subgoal(p._boundary(self.mode, next_mode), plan.s[self.stage], y,
-                              plan.levels[self.stage])
+            boundary = p._boundary(self.mode, next_mode)
+            goal = self._last_contact(boundary)
+            if goal is None:
+                goal = p._subgoal(boundary, plan.s[self.stage], y, plan.levels[self.stage])
         error = goal - y[tip]
         distance = float(np.linalg.norm(error))
         desired = error * min(1.0, p.gamma / max(distance, 1e-12))  # 5(c)-i
@@ -586,6 +595,17 @@ class _Run:
         if not np.isfinite(largest):
             return np.zeros_like(self.theta)
         return dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
+
+    def _last_contact(self, boundary) -> np.ndarray | None:
+        """y^(k) of the last step in ``boundary``'s target mode, while the effect body is
+        still where that contact left it (a contact just lost is regained there)."""
+        seen = self.contacts.get(id(boundary))
+        if seen is None:
+            return None
+        y_k, y_l = seen
+        if np.linalg.norm(self.y[list(boundary.effect_idx)] - y_l) > self.p.eps_b:
+            return None
+        return y_k
 
     def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
                    ) -> np.ndarray | None:
@@ -757,6 +777,9 @@ class _Run:
         self.thetas.append(theta)
         self.ys.append(y)
         self.mode_log.append(-1 if detected is None else detected)
+        for b in self.p.schema.boundaries:
+            if b.target == detected:
+                self.contacts[id(b)] = (y[list(b.cause_idx)], y[list(b.effect_idx)])
         if detected is None or detected == self.mode:
             return
         self.visited.append(detected)

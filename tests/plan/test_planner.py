@@ -124,24 +124,22 @@ def test_case2_push_ball_goes_straight(case2):
     assert np.linalg.norm(ball - target) < _task(problem, "push-ball").tolerance
 
 
-def test_case3_stuck_tool_is_steered_into_the_ball():
+def test_case3_stuck_tool_brings_the_ball_to_the_near_target():
     """With the L stuck to the hand, the grip's own Jacobian (fitted on the last steps)
-    brings the tool into contact with the ball: the chain hand → tool → ball is reached
-    and the ball moves toward the target (case 3 tasks are not solved yet, see notes)."""
+    brings the tool into contact with the ball, the ball moves toward the target, a lost
+    contact is regained at the tool pose of the last contact, and (seed 2) the ball
+    reaches the near target (other seeds: see the README status)."""
     problem, schema = _learn("case3", seed=2)
     task = _task(problem, "tool-to-near")
     world = problem.make_world(seed=2)
-    start = world.reset(theta=task.theta0)
+    world.reset(theta=task.theta0)
     result = Planner(schema, extrapolate=0.1).execute(world, dict(task.target),
                                                       theta0=task.theta0,
                                                       tolerance=task.tolerance, max_steps=600)
-    deepest = max(len(schema.modes.modes[m]) for m in result.modes)
-    assert deepest == 3
-    names = world.observation_names
-    ball = [names.index("ball.x"), names.index("ball.y")]
-    target = np.array([task.target["ball.x"], task.target["ball.y"]])
-    before = np.linalg.norm(start[ball] - target)
-    assert result.final_error < before - 0.1
+    chains = [len(schema.modes.modes[m]) for m in result.modes]
+    assert max(chains) == 3
+    assert chains.count(3) >= 2  # the contact with the ball was lost and regained
+    assert result.success and result.final_error < task.tolerance
 
 
 def test_contact_frame_is_the_frame_change(case1, case2):
