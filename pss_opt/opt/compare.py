@@ -26,6 +26,15 @@ problem        solution compared (max-abs difference to the reference)
 ``keep_step``  the step Δ (Eq. 3.44)
 =============  ==========================================================================
 
+The SVM has two dual problems (``fit_svm(formulation=)``): the paper's LSVM dual and
+libsvm's C-SVC dual. By default each solver solves its own, the LSVM dual for all but
+``sklearn`` (libsvm), which solves the C-SVC: such a table compares *different* problems,
+and its ``formulation`` column says which one each row solved. Instances built with
+``formulation="c-svc"`` compare every solver of that problem on the same problem (solvers
+that do not solve it are left out by default)::
+
+    same = cmp.compare(cmp.synthetic_instances("svm", sizes, formulation="c-svc"))
+
 Instances come from a learned :class:`~pss_opt.BodySchema` (:func:`learned_instances`:
 boundary data B_ij, boundary curves, reachable-region databases, linearised boundary rows)
 or from seeded synthetic generators (:func:`synthetic_instances`). A schema is read through
@@ -49,7 +58,7 @@ from ._base import PROBLEMS, SolveInfo, Status, available_solvers
 from .contour import fit_contour
 from .ellipsoid import min_volume_ellipsoid
 from .keep_step import BoundaryRows, keep_step
-from .svm import fit_svm
+from .svm import FORMULATIONS, fit_svm, formulations
 
 __all__ = ["Instance", "Row", "ComparisonTable", "compare", "learned_instances",
            "executed_instances", "synthetic_instances"]
@@ -76,8 +85,8 @@ class Instance:
         ``fit_contour(svm, fixed, nodes0)``, ``min_volume_ellipsoid(points)``,
         ``keep_step(desired, rows)``).
     options : mapping
-        Its keyword arguments other than ``solver`` (σ_s and ν, α_ext and α_int,
-        ``max_step``).
+        Its keyword arguments other than ``solver`` (σ_s, ν and, if set, the SVM's
+        ``formulation``; α_ext and α_int; ``max_step``).
     view : ndarray or None
         For pictures of SVM boundaries in more than two coordinates: the values at which
         the coordinates after the first two are held (a level y_(b)^(ℓ), Eq. 3.32).
@@ -108,6 +117,8 @@ class Row:
     calls : the timed calls the median is taken over (one after a failure).
     detail : the raw status, or the failure's message.
     solution : the returned object (KernelSVM, BoundaryCurve, Ellipsoid, Step), or None.
+    formulation : the problem the solver solved where a problem has several (svm:
+        ``"lsvm"`` or ``"c-svc"``), else "".
     """
 
     instance: str
@@ -121,14 +132,15 @@ class Row:
     calls: int
     detail: str = field(repr=False)
     solution: Any = field(default=None, repr=False)
+    formulation: str = ""
 
     @property
     def ok(self) -> bool:
         return self.status is Status.OPTIMAL
 
 
-_COLUMNS = ("instance", "size", "solver", "seconds", "objective", "status", "difference",
-            "iterations", "calls", "detail")
+_COLUMNS = ("instance", "size", "solver", "formulation", "seconds", "objective", "status",
+            "difference", "iterations", "calls", "detail")
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,16 +218,24 @@ class ComparisonTable:
         raise UnknownNameError("instance", name, [i.name for i in self.instances])
 
     def to_markdown(self, *, detail: bool = False) -> str:
-        """The table as GitHub Markdown (time in ms, difference to the reference)."""
-        head = ["instance", "size", "solver", "time [ms]", "objective", "status",
-                f"diff. to {self.reference}", "iterations", "calls"]
+        """The table as GitHub Markdown (time in ms, difference to the reference).
+
+        Where the problem has several formulations (svm), a ``formulation`` column says
+        which one each row solved: objectives and differences compare like with like only
+        between rows of the same formulation.
+        """
+        formulated = any(r.formulation for r in self.rows)
+        head = (["instance", "size", "solver"] + ["formulation"] * formulated
+                + ["time [ms]", "objective", "status", f"diff. to {self.reference}",
+                   "iterations", "calls"])
         lines = ["| " + " | ".join(head + ["detail"] * detail) + " |",
                  "|" + "---|" * (len(head) + detail)]
         for r in self.rows:
-            cells = [r.instance, str(r.size), r.solver, _fmt(1e3 * r.seconds, ".3g"),
-                     _fmt(r.objective, ".8g"), r.status.name,
-                     "—" if r.solver == self.reference and r.ok else _fmt(r.difference, ".1e"),
-                     str(r.iterations), str(r.calls)]
+            cells = ([r.instance, str(r.size), r.solver] + [r.formulation] * formulated
+                     + [_fmt(1e3 * r.seconds, ".3g"), _fmt(r.objective, ".8g"), r.status.name,
+                        "—" if r.solver == self.reference and r.ok
+                        else _fmt(r.difference, ".1e"),
+                        str(r.iterations), str(r.calls)])
             cells += [r.detail.replace("|", "/")] * detail
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines)
@@ -295,7 +315,9 @@ def compare(instances: Sequence[Instance], *, solvers: Sequence[str] | None = No
     instances : sequence of Instance
         All of the same problem, with distinct names.
     solvers : sequence of str, optional
-        Default: ``available_solvers(problem)``, the default solver first.
+        Default: ``available_solvers(problem)``, the default solver first, without those
+        that do not solve the instances' formulation (svm instances built with
+        ``formulation="c-svc"`` leave out ``lsvm``).
     reference : str, optional
         The solver the solution differences are measured against; default the first of
         ``solvers``.
@@ -318,7 +340,8 @@ def compare(instances: Sequence[Instance], *, solvers: Sequence[str] | None = No
     ------
     InvalidInputError
         No instances, mixed problems, repeated names, a reference outside ``solvers``,
-        options that clash with the instances' own or that the solver does not take.
+        options that clash with the instances' own or that the solver does not take, a
+        solver that does not solve an instance's formulation.
     UnknownNameError
         A solver the problem does not have (or whose packages are not installed).
 
@@ -336,10 +359,17 @@ def compare(instances: Sequence[Instance], *, solvers: Sequence[str] | None = No
     if len(set(names)) != len(names):
         raise InvalidInputError(f"instance names must be distinct, got {names}")
     spec = _spec(problem)
-    solvers = available_solvers(problem) if solvers is None else tuple(solvers)
+    given = {} if options is None else options
+    if solvers is None:
+        solvers = tuple(s for s in available_solvers(problem)
+                        if all(spec.solves(s, i, given.get(s, {})) for i in instances))
+    solvers = tuple(solvers)
     for s in solvers:
         if s not in available_solvers(problem):
             raise UnknownNameError(f"{problem} solver", s, available_solvers(problem))
+        if bad := [i.name for i in instances if not spec.solves(s, i, given.get(s, {}))]:
+            raise InvalidInputError(f"{problem} solver {s!r} does not solve the formulation "
+                                    f"of instance(s) {bad}; leave it out of solvers")
     reference = solvers[0] if reference is None else reference
     if reference not in solvers:
         raise InvalidInputError(f"reference {reference!r} is not among the solvers {solvers}")
@@ -371,7 +401,8 @@ def compare(instances: Sequence[Instance], *, solvers: Sequence[str] | None = No
             diff = (float(np.max(np.abs(spec.solution(result, inst) - ref_x)))
                     if result is not None and ref_x is not None else math.nan)
             rows.append(Row(inst.name, inst.size, solver, seconds, info.objective,
-                            info.status, diff, info.iterations, n, detail, result))
+                            info.status, diff, info.iterations, n, detail, result,
+                            spec.formulation(solver, inst, options.get(solver, {}))))
     return ComparisonTable(problem, reference, instances, tuple(rows))
 
 
@@ -402,7 +433,8 @@ def learned_instances(problem: str, schema, *, label: str = "", seed: int = 0,
 
     svm
         Each boundary's B_ij (Eq. 3.8): samples just before (+1) and just after (−1)
-        contact, with the learned σ_s and ν.
+        contact, with the learned σ_s and ν; ``formulation`` (default None: each solver's
+        own) as in :func:`~pss_opt.opt.fit_svm`.
     contour
         Each fitted 2-D boundary curve z_ij(s) at each level: the learned F_ij, the level
         as the fixed coordinates, and the learned nodes with the interior ones displaced by
@@ -447,7 +479,8 @@ def synthetic_instances(problem: str, sizes: Sequence[int], *, seed: int = 0,
 
     svm
         m samples (``size``) uniform in the annulus 0.5 ≤ r ≤ 1.5, +1 outside r = 1 (free)
-        and −1 inside (contact), σ_s = ``sigma`` (0.5), ν = ``nu`` (100).
+        and −1 inside (contact), σ_s = ``sigma`` (0.5), ν = ``nu`` (100), ``formulation``
+        (default None: each solver's own) as in :func:`~pss_opt.opt.fit_svm`.
     contour
         L nodes (``size``) on the F = 0 circle of an SVM fitted to 300 such samples, the
         arc from 20° to 150°, interior nodes displaced radially by 5 %; α_ext = 1,
@@ -498,7 +531,16 @@ def _level_name(level: np.ndarray) -> str:
 # -- svm
 
 
-def _svm_learned(schema, rng, prefix) -> list[Instance]:
+def _svm_formulation(formulation) -> dict:
+    if formulation is None:
+        return {}
+    if formulation not in FORMULATIONS:
+        raise InvalidInputError(f"formulation must be one of {FORMULATIONS} or None, got "
+                                f"{formulation!r}")
+    return {"formulation": formulation}
+
+
+def _svm_learned(schema, rng, prefix, *, formulation: str | None = None) -> list[Instance]:
     out = []
     for b in schema.boundaries:
         X = np.vstack([b.before, b.after])
@@ -509,7 +551,8 @@ def _svm_learned(schema, rng, prefix) -> list[Instance]:
             view = (np.asarray(b.levels[0], float) if len(b.levels)
                     else np.median(b.before[:, 2:], axis=0))
         out.append(Instance("svm", f"{prefix}F_{b.source}{b.target}", len(X), (X, labels),
-                            {"sigma": b.svm.sigma, "nu": b.svm.nu}, view))
+                            {"sigma": b.svm.sigma, "nu": b.svm.nu,
+                             **_svm_formulation(formulation)}, view))
     return out
 
 
@@ -520,10 +563,18 @@ def _annulus(m: int, rng) -> tuple[np.ndarray, np.ndarray]:
         np.where(radius > 1.0, 1.0, -1.0)
 
 
-def _svm_synthetic(size, rng, *, sigma: float = 0.5, nu: float = 100.0) -> Instance:
+def _svm_synthetic(size, rng, *, sigma: float = 0.5, nu: float = 100.0,
+                   formulation: str | None = None) -> Instance:
     X, labels = _annulus(size, rng)
     return Instance("svm", f"annulus m={size}", size, (X, labels),
-                    {"sigma": sigma, "nu": nu})
+                    {"sigma": sigma, "nu": nu, **_svm_formulation(formulation)})
+
+
+def _svm_formulation_of(solver: str, inst: Instance, options: Mapping) -> str:
+    """The SVM dual ``solver`` solves on ``inst`` with ``options``: the one asked for by
+    either, else the solver's own."""
+    return (options.get("formulation") or inst.options.get("formulation")
+            or formulations(solver)[0])
 
 
 # -- contour
@@ -689,7 +740,7 @@ def _plot_svm(inst: Instance, solutions, colours, ax) -> None:
         F = svm.decision_function(grid).reshape(gx.shape)
         ax.contour(gx, gy, F, levels=[0.0], colors=[colours[solver]],
                    linewidths=2.5 - 0.4 * k, linestyles="-" if k % 2 == 0 else "--")
-        ax.plot([], [], color=colours[solver], label=f"F = 0, {solver}")
+        ax.plot([], [], color=colours[solver], label=f"F = 0, {solver} ({svm.formulation_})")
     ax.set_xlabel("x[0]")
     ax.set_ylabel("x[1]")
     if extra:
@@ -773,6 +824,10 @@ class _Spec:
     synthetic: Callable
     plot: Callable
     size_label: str
+    # (solver, instance, solver options) -> the formulation solved ("" if only one)
+    formulation: Callable[[str, Instance, Mapping], str] = lambda solver, inst, options: ""
+    # (solver, instance, solver options) -> whether the solver solves that formulation
+    solves: Callable[[str, Instance, Mapping], bool] = lambda solver, inst, options: True
 
 
 def _spec(problem: str) -> _Spec:
@@ -784,7 +839,10 @@ def _spec(problem: str) -> _Spec:
 _SPECS = {
     "svm": _Spec(fit_svm, lambda r: r.info_,
                  lambda r, inst: r.decision_function(inst.args[0]),
-                 _svm_learned, _svm_synthetic, _plot_svm, "samples m"),
+                 _svm_learned, _svm_synthetic, _plot_svm, "samples m",
+                 _svm_formulation_of,
+                 lambda solver, inst, options: (_svm_formulation_of(solver, inst, options)
+                                                in formulations(solver))),
     "contour": _Spec(fit_contour, lambda r: r.info, lambda r, inst: r.nodes.ravel(),
                      _contour_learned, _contour_synthetic, _plot_contour, "nodes L"),
     "ellipsoid": _Spec(min_volume_ellipsoid, lambda r: r.info,

@@ -52,6 +52,50 @@ def test_svm_sweep_exact_solvers_agree_with_the_reference():
         sk = table.row(inst.name, "sklearn").solution
         ref = table.row(inst.name, "clarabel").solution
         assert np.mean(sk.predict(X) == ref.predict(X)) > 0.9
+    # ... and the table says so: each solver's own formulation
+    assert {r.solver: r.formulation for r in table} == {
+        s: ("c-svc" if s == "sklearn" else "lsvm") for s in table.solvers}
+    assert table.column("formulation").tolist() == [r.formulation for r in table]
+    head = table.to_markdown().splitlines()[0]
+    assert head.startswith("| instance | size | solver | formulation | time [ms]")
+    assert "| sklearn | c-svc |" in table.to_markdown()
+
+
+def test_svm_same_problem_table_matches_libsvm():
+    """Instances of libsvm's C-SVC dual: every solver of it solves the same problem."""
+    instances = cmp.synthetic_instances("svm", [40, 80], seed=2, formulation="c-svc")
+    assert all(i.options["formulation"] == "c-svc" for i in instances)
+    table = cmp.compare(instances, repeats=1, options={"sklearn": {"tol": 1e-8}})
+    assert table.solvers == tuple(s for s in available_solvers("svm") if s != "lsvm")
+    assert set(table.column("formulation")) == {"c-svc"}
+    for row in table:
+        assert row.ok and row.solution.formulation_ == "c-svc"
+        ref = table.row(row.instance, "clarabel")
+        X = table.instance(row.instance).args[0]
+        # exact solvers to round-off; libsvm to its (single-precision kernel) accuracy
+        assert row.difference < (1e-5 if row.solver == "sklearn" else 1e-9)
+        assert row.objective == pytest.approx(ref.objective, rel=1e-7)
+        np.testing.assert_array_equal(row.solution.predict(X), ref.solution.predict(X))
+
+
+def test_svm_formulation_as_a_solver_option():
+    instances = cmp.synthetic_instances("svm", [40], seed=3)
+    table = cmp.compare(instances, solvers=["clarabel", "sklearn"], repeats=1,
+                        options={"clarabel": {"formulation": "c-svc"},
+                                 "sklearn": {"tol": 1e-8}})
+    assert table.column("formulation").tolist() == ["c-svc", "c-svc"]
+    assert table.row(instances[0].name, "sklearn").difference < 1e-5
+    with pytest.raises(PssError, match="'sklearn' does not solve"):
+        cmp.compare(instances, solvers=["clarabel", "sklearn"],
+                    options={"sklearn": {"formulation": "lsvm"}})
+
+
+def test_svm_formulation_errors():
+    instances = cmp.synthetic_instances("svm", [20], formulation="c-svc")
+    with pytest.raises(PssError, match="'lsvm' does not solve the formulation"):
+        cmp.compare(instances, solvers=["clarabel", "lsvm"])
+    with pytest.raises(PssError, match="formulation must be one of"):
+        cmp.synthetic_instances("svm", [20], formulation="hinge")
 
 
 def test_difference_is_the_largest_deviation_of_the_solution():

@@ -1,7 +1,8 @@
 """The Gaussian-kernel SVM dual of Eq. 3.9–3.12, one reference suite run against every solver.
 
 The reference quantities (Q, the KKT conditions, the analytic two-sample solution) are
-computed here independently of ``pss_opt.opt.svm``.
+computed here independently of ``pss_opt.opt.svm``. The second half runs the same suite
+on libsvm's C-SVC dual (``formulation="c-svc"``) against the explicit solvers and libsvm.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ from scipy.spatial.distance import cdist
 
 from pss_opt.errors import InvalidInputError, SolverError, UnknownNameError
 from pss_opt.opt import Status, available_solvers
-from pss_opt.opt.svm import KernelSVM, fit_svm
+from pss_opt.opt.svm import FORMULATIONS, KernelSVM, fit_svm, formulations
 
 SOLVERS = available_solvers("svm")
 EXACT = tuple(s for s in SOLVERS if s != "sklearn")  # sklearn solves the C-SVM, not Eq. 3.11
+CSVC = tuple(s for s in EXACT if s != "lsvm")  # the explicit solvers of libsvm's problem
 
 
 # --------------------------------------------------------------------------- data
@@ -319,3 +321,229 @@ def test_kkt_on_random_data(seed, m, sigma, nu):
     rng.shuffle(y)
     svm = fit_svm(X, y, sigma=sigma, nu=nu, initial_size=4)
     assert_kkt(svm, X, y)
+
+
+# --------------------------------------------------------------------------- formulations
+
+
+def test_formulations_by_solver():
+    assert FORMULATIONS == ("lsvm", "c-svc")
+    for solver in CSVC:
+        assert formulations(solver) == ("lsvm", "c-svc")
+    assert formulations("lsvm") == ("lsvm",)
+    assert formulations("sklearn") == ("c-svc",)
+    with pytest.raises(UnknownNameError, match="clarabel"):
+        formulations("libsvm")
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_default_formulation_is_recorded(solver):
+    # every solver's own: the paper's LSVM dual, except libsvm, which solves the C-SVC
+    svm = fitted("circle_ring", solver)
+    assert svm.formulation_ == ("c-svc" if solver == "sklearn" else "lsvm")
+    assert f"formulation={svm.formulation_!r}" in repr(svm)
+
+
+@pytest.mark.parametrize("solver, formulation, message", [
+    ("lsvm", "c-svc", r"'lsvm' solves only formulation 'lsvm', not 'c-svc'.*'clarabel'"),
+    ("sklearn", "lsvm", r"'sklearn' solves only formulation 'c-svc', not 'lsvm'.*'clarabel'"),
+    ("clarabel", "hinge", r"formulation must be one of \('lsvm', 'c-svc'\)"),
+    ("clarabel", 1, "formulation must be one of"),
+])
+def test_unsupported_formulation_is_explained(solver, formulation, message):
+    X, y = blobs(20)
+    with pytest.raises(InvalidInputError, match=message):
+        fit_svm(X, y, sigma=1.0, nu=10.0, solver=solver, formulation=formulation)
+
+
+# --------------------------------------------------------------------------- C-SVC
+
+
+def csvc_margins(svm, X, y):
+    """(α, r) of a C-SVC solution: all weights α ≥ 0 and r = y F(x) − 1, F evaluated here."""
+    alpha = full_weights(svm, y)
+    K = np.exp(-cdist(X, X, "sqeuclidean") / svm.sigma**2)
+    F = K @ (y * alpha) + svm.intercept_
+    np.testing.assert_allclose(svm.decision_function(X), F, rtol=1e-12, atol=1e-12)
+    return alpha, y * F - 1
+
+
+def assert_csvc_kkt(svm, X, y, tol=1e-6):
+    """KKT of min ½αᵀDKDα − eᵀα s.t. yᵀα = 0, 0 ≤ α ≤ C on every sample; the objective.
+
+    r ≥ 0 where α = 0, r = 0 where 0 < α < C, r ≤ 0 where α = C, written as
+    complementarity relative to the box (an interior point stops just inside it).
+    """
+    C = svm.nu
+    alpha, r = csvc_margins(svm, X, y)
+    K = np.exp(-cdist(X, X, "sqeuclidean") / svm.sigma**2)
+    assert svm.formulation_ == "c-svc"
+    assert alpha.min() >= 0 and alpha.max() <= C
+    assert abs(y @ alpha) <= tol * C
+    assert np.max(np.maximum(r, 0) * alpha) <= tol * C  # r > 0 only where α = 0
+    assert np.max(np.maximum(-r, 0) * (C - alpha)) <= tol * C  # r < 0 only where α = C
+    H = np.outer(y, y) * K
+    assert svm.info_.objective == pytest.approx(0.5 * alpha @ H @ alpha - alpha.sum(), rel=1e-9)
+
+
+def assert_csvc_exact(svm, X, y, tol=1e-9):
+    """Polished: every weight at 0, at C, or free with y F = 1, to round-off."""
+    C = svm.nu
+    alpha, r = csvc_margins(svm, X, y)
+    lower, upper = alpha == 0, alpha == C
+    free = ~lower & ~upper
+    assert free.any()
+    assert r[lower].min() >= -tol and (not upper.any() or r[upper].max() <= tol)
+    assert np.abs(r[free]).max() <= tol
+    assert abs(y @ alpha) <= tol * C
+
+
+@cache
+def libsvm(name: str) -> KernelSVM:
+    """libsvm with a tight tolerance (its kernel cache is single precision: F to ~1e-6)."""
+    make, sigma, nu = DATA[name]
+    X, y = make()
+    return fit_svm(X, y, sigma=sigma, nu=nu, solver="sklearn", tol=1e-8)
+
+
+@pytest.mark.parametrize("solver", CSVC)
+def test_csvc_two_samples_analytic(solver):
+    # Two samples: yᵀα = 0 gives α₁ = α₂ = α, the objective α²(1 − k) − 2α, so
+    # α = 1 / (1 − k) below C, b = 0 by symmetry, objective −α.
+    X, y, sigma = np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([1.0, -1.0]), 1.0
+    k = np.exp(-1.0)
+    alpha = 1 / (1 - k)
+    svm = fit_svm(X, y, sigma=sigma, nu=10.0, solver=solver, formulation="c-svc")
+    np.testing.assert_allclose(svm.dual_coef_[np.argsort(svm.support_)], [alpha, -alpha],
+                               rtol=1e-9)
+    assert svm.intercept_ == pytest.approx(0.0, abs=1e-9)
+    assert svm.info_.objective == pytest.approx(-alpha, rel=1e-9)
+    np.testing.assert_allclose(svm.decision_function(X), y, rtol=1e-9)  # on the margin
+    # With C = 0.5 < 1/(1 − k) both weights sit at C and no free weight fixes b: the KKT
+    # conditions y F ≤ 1 hold for every |b| ≤ 1 − C(1 − k).
+    bounded = fit_svm(X, y, sigma=sigma, nu=0.5, solver=solver, formulation="c-svc")
+    np.testing.assert_allclose(np.abs(bounded.dual_coef_), 0.5, rtol=1e-7)
+    assert abs(bounded.intercept_) <= 1 - 0.5 * (1 - k) + 1e-7
+    assert bounded.info_.status is Status.OPTIMAL
+
+
+@pytest.mark.parametrize("solver", CSVC + ("sklearn",))
+def test_csvc_known_optimum_with_bias(solver):
+    # Three separable samples; the third far away (its kernel with the others is 0). All
+    # three are free support vectors (y F = 1), which with yᵀα = 0 is a linear system.
+    X = np.array([[0.0], [1.0], [30.0]])
+    y = np.array([1.0, -1.0, -1.0])
+    K = np.exp(-cdist(X, X, "sqeuclidean"))
+    A = np.zeros((4, 4))
+    A[:3, :3] = np.outer(y, y) * K
+    A[:3, 3] = A[3, :3] = y
+    solution = np.linalg.solve(A, [1.0, 1.0, 1.0, 0.0])
+    alpha, b = solution[:3], solution[3]
+    assert np.all(alpha > 0) and np.all(alpha < 100.0) and abs(b) > 0.1  # free, b ≠ 0
+    tight = {"tol": 1e-10} if solver == "sklearn" else {}
+    svm = fit_svm(X, y, sigma=1.0, nu=100.0, solver=solver, formulation="c-svc", **tight)
+    coef = np.zeros(3)
+    coef[svm.support_] = svm.dual_coef_
+    np.testing.assert_allclose(coef, y * alpha, rtol=1e-6)
+    assert svm.intercept_ == pytest.approx(b, rel=1e-6)
+    np.testing.assert_allclose(svm.decision_function(X), y, atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", CSVC)
+def test_csvc_full_problem_kkt(solver):
+    X, y = sphere_shell()
+    C = DATA["sphere_shell"][2]
+    # a small first working set forces several rounds; KKT must hold on all samples
+    several = fitted("sphere_shell", solver, formulation="c-svc", initial_size=30)
+    default = fitted("sphere_shell", solver, formulation="c-svc")
+    unpolished = fitted("sphere_shell", solver, formulation="c-svc", polish=False,
+                        initial_size=30)
+    for svm in (several, default, unpolished):
+        assert_csvc_kkt(svm, X, y)
+        assert svm.info_.status is Status.OPTIMAL
+    for svm in (several, default):  # polished: exact
+        assert "polished" in svm.info_.raw_status
+        assert_csvc_exact(svm, X, y)
+    alpha = full_weights(default, y)
+    assert 0 < np.sum(alpha == C) < np.sum(alpha > 0)  # both bounded and free weights
+    assert np.sum(alpha > 0) < len(y) / 2  # the working set did not need every sample
+
+
+@pytest.mark.parametrize("name", list(DATA))
+@pytest.mark.parametrize("solver", CSVC)
+def test_csvc_matches_libsvm(solver, name):
+    # The same problem: decision values agree to libsvm's precision and every sign, on
+    # the data and on a grid within σ of it, is the same (no sample excluded).
+    make, sigma, _ = DATA[name]
+    X, y = make()
+    svm, ref = fitted(name, solver, formulation="c-svc"), libsvm(name)
+    points = np.vstack([X, grid_near_data(X, sigma, n=201 if X.shape[1] == 2 else 41)])
+    F, F_ref = svm.decision_function(points), ref.decision_function(points)
+    assert np.abs(F - F_ref).max() <= 1e-5 * max(1.0, np.abs(F_ref).max())
+    np.testing.assert_array_equal(np.sign(F), np.sign(F_ref))
+    np.testing.assert_array_equal(np.sort(svm.support_), np.sort(ref.support_))
+    assert svm.intercept_ == pytest.approx(ref.intercept_, abs=1e-5)
+    assert svm.info_.objective == pytest.approx(ref.info_.objective, rel=1e-7)
+    assert svm.info_.objective < ref.info_.objective + 1e-9  # exact is at least as low
+
+
+@pytest.mark.parametrize("solver", CSVC)
+def test_csvc_exact_solvers_agree(solver):
+    X, y = sphere_shell()
+    ref = fitted("sphere_shell", "clarabel", formulation="c-svc", working_set=False)
+    svm = fitted("sphere_shell", solver, formulation="c-svc")
+    assert np.abs(full_weights(svm, y) - full_weights(ref, y)).max() <= 1e-7 * ref.nu
+    assert svm.intercept_ == pytest.approx(ref.intercept_, abs=1e-9)
+    grid = grid_near_data(X, ref.sigma, n=25)
+    assert np.abs(svm.decision_function(grid) - ref.decision_function(grid)).max() <= 1e-9
+
+
+@pytest.mark.parametrize("solver", CSVC)
+def test_csvc_repeated_samples_polished(solver):
+    # Repeated support vectors make the polish's linear system singular (the weights of
+    # repeats are not unique, F is): the solution is still polished to the exact optimum.
+    X, y = circle_ring()
+    ref = fitted("circle_ring", "clarabel", formulation="c-svc")
+    repeat = ref.support_[:10]
+    X2, y2 = np.vstack([X, X[repeat]]), np.r_[y, y[repeat]]
+    sigma, nu = DATA["circle_ring"][1:]
+    svm = fit_svm(X2, y2, sigma=sigma, nu=nu, solver=solver, formulation="c-svc")
+    assert "polished" in svm.info_.raw_status
+    assert_csvc_exact(svm, X2, y2)
+    assert svm.info_.objective < ref.info_.objective  # more samples to fit
+    sk = fit_svm(X2, y2, sigma=sigma, nu=nu, solver="sklearn", tol=1e-8)
+    grid = grid_near_data(X, sigma, n=101)
+    np.testing.assert_allclose(svm.decision_function(grid), sk.decision_function(grid),
+                               atol=1e-5)
+
+
+def test_csvc_differs_from_lsvm():
+    # two problems: the same data give other weights, bias and support
+    X, y = sphere_shell()
+    lsvm, csvc = fitted("sphere_shell", "clarabel"), fitted("sphere_shell", "clarabel",
+                                                            formulation="c-svc")
+    assert lsvm.formulation_ == "lsvm" and csvc.formulation_ == "c-svc"
+    assert len(lsvm.support_) != len(csvc.support_)
+    assert abs(lsvm.intercept_ - csvc.intercept_) > 0.1
+    assert lsvm.intercept_ == pytest.approx(lsvm.dual_coef_.sum(), rel=1e-12)
+    assert csvc.dual_coef_.sum() == pytest.approx(0.0, abs=1e-9)  # yᵀα = 0
+    assert np.all(np.abs(csvc.dual_coef_) <= csvc.nu)
+
+
+def test_csvc_unconverged_solve_raises():
+    X, y = sphere_shell()
+    with pytest.raises(SolverError, match="c-svc") as err:
+        fit_svm(X, y, sigma=0.5, nu=10.0, formulation="c-svc", initial_size=5, max_rounds=1)
+    assert err.value.status is Status.MAX_ITERATIONS
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(6, 40), st.sampled_from([0.3, 1.0, 3.0]),
+       st.sampled_from([0.1, 10.0, 1000.0]), st.booleans())
+def test_csvc_kkt_on_random_data(seed, m, sigma, nu, polish):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(m, 2))
+    y = np.where(np.arange(m) % 3 == 0, 1.0, -1.0)
+    rng.shuffle(y)
+    svm = fit_svm(X, y, sigma=sigma, nu=nu, formulation="c-svc", initial_size=4, polish=polish)
+    assert_csvc_kkt(svm, X, y)
