@@ -30,7 +30,8 @@ Decisions where the paper is silent:
   carried the same way (the current level's curve may cover only part of the body).
 - A contact that was just lost is regained where it was: while the effect body is still
   where the last step in contact left it, the subgoal is the tip's configuration at that
-  step (an observed point of the boundary at exactly this level).
+  step (an observed point of the boundary at exactly this level), unless that step moved
+  the body away from its target.
   A boundary without curves (too few events per level) gets its subgoal the same way, from
   the median contact configuration of its events.
 - Close to its subgoal the tip keeps moving into the boundary (along −∇_k F): the subgoal
@@ -602,9 +603,12 @@ class _Run:
         seen = self.contacts.get(id(boundary))
         if seen is None:
             return None
-        y_k, y_l = seen
+        y_k, y_l, moved = seen
         if np.linalg.norm(self.y[list(boundary.effect_idx)] - y_l) > self.p.eps_b:
             return None
+        target = self.plan.target
+        if target.group == boundary.effect and float(moved @ (target.values - y_l)) <= 0.0:
+            return None  # that contact was taking the body away from its target
         return y_k
 
     def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
@@ -771,15 +775,17 @@ class _Run:
     def observe(self, theta: np.ndarray, y: np.ndarray) -> None:
         """Record the step, detect the mode reached and follow or re-plan (5(d))."""
         detected = self.p._detect(y - self.y)
+        for b in self.p.schema.boundaries:
+            if b.target == detected:
+                effect = list(b.effect_idx)
+                self.contacts[id(b)] = (y[list(b.cause_idx)], y[effect],
+                                        y[effect] - self.y[effect])
         if detected is None:  # commanded but nothing moved: something unlearned blocks
             self.stalls = min(self.stalls + 1, _MAX_STALLS)
         self.theta, self.y = theta, y
         self.thetas.append(theta)
         self.ys.append(y)
         self.mode_log.append(-1 if detected is None else detected)
-        for b in self.p.schema.boundaries:
-            if b.target == detected:
-                self.contacts[id(b)] = (y[list(b.cause_idx)], y[list(b.effect_idx)])
         if detected is None or detected == self.mode:
             return
         self.visited.append(detected)
