@@ -576,8 +576,11 @@ class _Run:
         distance = float(np.linalg.norm(error))
         desired = error * min(1.0, p.gamma / max(distance, 1e-12))  # 5(c)-i
         rows, used, into = p._rows(self.mode, y, next_mode, goal, p.eps_b * self.stalls)
-        if into is not None and distance < p.gamma:
-            desired = desired + (p.gamma - distance) * into  # on the subgoal: go in
+        if into is not None and distance < p.gamma:  # on the subgoal: go in
+            # A subgoal outside the tip (the learned F = 0 lies off the contact) must not
+            # hold it back: only the part of the error along the boundary is kept then.
+            desired = desired - min(float(desired @ into), 0.0) * into \
+                + (p.gamma - distance) * into
         step = self._around(desired, rows, used, y[tip], goal, next_mode)
         hand = list(modes.groups[chain[0]])
         if max(len(modes.groups[g]) for g in chain) > len(hand):
@@ -723,7 +726,8 @@ class _Run:
         if i_now == i_goal:
             self.follow, self.stalls = None, 0
             return step
-        ahead = route[int(np.clip(i_now + 2 * np.sign(i_goal - i_now), 0, len(route) - 1))]
+        k = i_now + int(np.sign(i_goal - i_now)) * min(2, abs(i_goal - i_now))
+        ahead = goal if k == i_goal else route[k]
         heading = ahead - position
         norm = float(np.linalg.norm(heading))
         if norm == 0.0:
