@@ -10,7 +10,13 @@ the problem object is used only for its schedule and to build the world.
 import sys
 import types
 
-from .boundary import BoundaryWarning, ModeBoundary, PolylineCurve, fit_boundaries
+from .boundary import (
+    BoundaryWarning,
+    ContactFrameSVM,
+    ModeBoundary,
+    PolylineCurve,
+    fit_boundaries,
+)
 from .log import ExplorationLog
 from .modes import ModeStructure, Transition, find_modes
 from .motion_map import MotionMap
@@ -20,8 +26,8 @@ from .schema import BodySchema, GroupMap
 
 __all__ = ["learn", "fit_schema", "BodySchema", "GroupMap", "ExplorationLog", "ModeStructure",
            "Transition", "find_modes", "MotionMap", "fit_boundaries", "ModeBoundary",
-           "PolylineCurve", "BoundaryWarning", "fit_reachable", "ReachableRegions", "Candidate",
-           "NearestPoint", "RegionKind"]
+           "PolylineCurve", "ContactFrameSVM", "BoundaryWarning", "fit_reachable",
+           "ReachableRegions", "Candidate", "NearestPoint", "RegionKind"]
 
 
 class _CallableModule(types.ModuleType):

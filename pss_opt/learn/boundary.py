@@ -9,20 +9,61 @@ positive in mode i.
 
 Decisions where the paper is silent:
 
-- Contact breaks j → i are used too, with the labels swapped: the sample before a break
-  is in contact (B^1), the one after it is free (B^0). Both sides of a break are as
-  close to the contact surface as those of an onset, and they double the data.
+- Contact breaks j → i are used too, with the labels swapped: the sample after a break
+  is free (B^0); the in-contact sample (B^1) is the last one surely in contact, t − 2 for
+  a break at t when the step ending at t − 1 was in contact too, else t − 1. The sample
+  just before a break is not: the hand may leave the body within the last step that
+  still moved it (case 1: a third of them lie 2–30 mm off the contact surface, an
+  onset's in-contact sample within 0.1 mm). Breaks nearly double the data; leaving them
+  out costs accuracy (case 2: 0.94 → 0.90); the t − 2 rule gains 1–2 points and moves
+  the curve nodes at the box's corners from 3–4 cm to ≤ 2 cm off the surface.
   Transitions that add or drop several groups at once (hand → box → ball in one step)
-  belong to no single boundary and are not used. A sample shared by two events (a
-  one-step contact is an onset and a break) counts once per event.
-- No per-coordinate scaling: x stays in raw units, so F and ∂F/∂x are in raw units and
-  the kernel is isotropic as in Eq. 3.9. Standardising each coordinate would distort the
-  contact geometry whenever an object barely moves at contact (case 2's ball starts at
-  one place, so its coordinates would be stretched many times). The default kernel width
-  is the data scale, σ_s = sqrt(tr Cov(B_ij)) (the RMS distance of the samples from their
-  centroid; scikit-learn's ``gamma="scale"`` is the same idea).
+  belong to no single boundary and are not used. A one-step contact is an onset and a
+  break: two events.
+- The kernel's coordinates (an extension of Eq. 3.9, chosen from the data). The contact
+  surface moves with the touched body, so besides the paper's kernel on x itself F may
+  be a Gaussian-kernel SVM on
+
+      u = T x = [y^(k) − D y^(ℓ);  w y^(ℓ)],   w = 0.3,
+
+  the cause's position relative to the effect plus the effect's own configuration,
+  down-weighted. D (dim k × dim ℓ) is the *contact frame*: the transpose of the
+  orthogonal polar factor of the least-squares gain A of Δy^(ℓ) ≈ A Δy^(k) over all
+  logged steps in which O^k drives O^ℓ. A pushed body moves along the contact normal, so
+  A is the frame change times a symmetric gain (the mean of the normals' outer
+  products) and its polar factor is the frame change alone, whatever the mix of contact
+  directions (:func:`pss_opt.learn.motion_map.contact_frame` is the same fit for the
+  hand and a chain's tip; a plain regression Δy^(k) ≈ D Δy^(ℓ) is biased by the
+  sliding component: 0.55 and 1.24 on the diagonal for case 2's ball). In u the
+  contacts with the effect at every place lie on one surface, so all events inform each
+  slice, where a kernel on x only interpolates between effect configurations that were
+  seen. The y^(k) block of T is the identity, so F and ∂F/∂y^(k) keep raw units, and
+  every slice at a fixed y^(ℓ) is again an isotropic Gaussian expansion on x
+  (:meth:`ContactFrameSVM.slice`, which the contour solver gets).
+- Model selection by ``folds``-fold cross-validation on B_ij itself, folds by event index
+  (event e in fold e mod ``folds``; both samples of an event in one fold). Candidates:
+  the paper's kernel on x with σ_s = sqrt(tr Cov(B_ij)) (the data scale, the RMS
+  distance of the samples from their centroid: scikit-learn's ``gamma="scale"`` idea),
+  which is the default, and the contact frame with σ_s = the data scale of u. The
+  default is kept unless the other classifies more of the held-out folds' samples by
+  more than one paired standard error, sqrt(#samples the two classify differently) /
+  #samples: on few events CV is noise (case 3's hand → tool, ~70 events, keeps the
+  default; boundaries of fewer than 15 events are not selected on). Measured with
+  20,000 babbling steps, trained on one seed and tested on the onsets of three others
+  (with the t − 2 rule): case 1 hand → box 0.91 → 0.93–0.95, case 2 hand → ball
+  0.94 → 0.95–0.96 (test seed 1: 0.97 and 0.96). What did not help: a smaller σ_s on x
+  (0.1–0.3 on case 1: 0.88–0.91 against 0.91 at the data scale 0.34), ν from 10 to 10⁵
+  (< 1 point), on x a CV-chosen offset of F's zero level or all sustained-contact
+  samples as B^1 (±1 point); σ_s at ½ or 0.7 of the data scale of u wins CV by a point,
+  but its F crosses zero again inside the box and the traced curves leave F = 0 by
+  1.5–5 cm between nodes. The misclassified
+  samples left are free ones within 1–5 mm of the surface (on case 1 10 % of the free
+  samples lie within 1.4–6 mm of it, depending on the seed).
+  An explicit ``sigma`` gives the paper's kernel on x with that width, no selection;
+  ``folds=0`` gives the paper's kernel at the data scale.
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
-  diameter ``level_width`` (default σ_s / 4); every cluster of at least
+  diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
+  whatever σ_s is); every cluster of at least
   ``min_level_events`` events gives one level, the median y^(ℓ) of its events. An object
   that always starts at one place gives one level; one that starts anywhere in a range
   gives several, about ``level_width`` apart.
@@ -46,13 +87,16 @@ Decisions where the paper is silent:
     the observed contacts along their main direction of spread.
 
   Curves start at the end whose coordinates have the smaller sum, a rule that does not
-  depend on the order of the observation variables.
+  depend on the order of the observation variables. Under a contact frame a level's
+  curve is carried to any other y^(ℓ) by moving its nodes by D (y^(ℓ) − y_(b)^(ℓ))
+  (:meth:`ModeBoundary.curve_for`, used by ``point`` and ``parameter``): a boundary
+  point wherever the body now is, not only at the levels.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -62,10 +106,14 @@ from ..opt._base import as_finite_array
 from .log import ExplorationLog
 from .modes import ModeStructure
 
-__all__ = ["BoundaryWarning", "ModeBoundary", "PolylineCurve", "fit_boundaries"]
+__all__ = ["BoundaryWarning", "ContactFrameSVM", "ModeBoundary", "PolylineCurve",
+           "fit_boundaries"]
 
 _PROJECT_ITER = 40  # Newton steps onto F = 0; converges in < 10 from the contact samples
 _GRID = 120  # grid points per axis for tracing F = 0 (the contour solver refines the nodes)
+# Model candidates (contact frame?, w, σ_s / data scale of u), the paper's default first.
+_CANDIDATES = ((False, 1.0, 1.0), (True, 0.3, 1.0))
+_CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 
 
 class BoundaryWarning(UserWarning):
@@ -152,6 +200,134 @@ class PolylineCurve:
 Curve = BoundaryCurve | PolylineCurve
 
 
+# --------------------------------------------------------------------------- the SVM
+
+
+@dataclass(frozen=True, eq=False)
+class ContactFrameSVM:
+    """F_ij(x) = F_u(T x): a Gaussian-kernel SVM (Eq. 3.9–3.12) on u = T x.
+
+    ``T = [[I, −D], [0, w I]]`` maps x = [y^(k); y^(ℓ)] to u = [y^(k) − D y^(ℓ); w y^(ℓ)]
+    (see the module notes); D = 0, w = 1 is the paper's kernel on x itself.
+
+    Attributes
+    ----------
+    svm : KernelSVM
+        F_u, fitted on the samples T a_c; its σ_s and ν are those of the boundary.
+    shift : ndarray (dim k, dim ℓ)
+        D, the contact frame (zeros: the paper's kernel).
+    weight : float
+        w, the weight of y^(ℓ) in u.
+    cv_accuracy : float
+        Cross-validated share of B_ij's samples classified correctly by the chosen model
+        (NaN when no selection was made).
+    """
+
+    svm: KernelSVM = field(repr=False)
+    shift: np.ndarray = field(repr=False)
+    weight: float = 1.0
+    cv_accuracy: float = float("nan")
+
+    def __post_init__(self):
+        shift = np.array(self.shift, dtype=float)
+        if shift.ndim != 2 or shift.shape[0] + shift.shape[1] != self.svm.n_features_in_:
+            raise InvalidInputError(f"shift must have shape (dim k, dim l) with dim k + dim l = "
+                                    f"{self.svm.n_features_in_}, got {shift.shape}")
+        if not (np.isfinite(self.weight) and self.weight > 0):
+            raise InvalidInputError(f"weight must be positive, got {self.weight!r}")
+        shift.setflags(write=False)
+        object.__setattr__(self, "shift", shift)
+        object.__setattr__(self, "weight", float(self.weight))
+        object.__setattr__(self, "cv_accuracy", float(self.cv_accuracy))
+
+    def __repr__(self) -> str:
+        return (f"ContactFrameSVM(frame={'contact' if self.uses_frame else 'raw'}, "
+                f"weight={self.weight:g}, sigma={self.sigma:g}, nu={self.nu:g}, "
+                f"n_support={len(self.svm.dual_coef_)})")
+
+    @property
+    def n_features_in_(self) -> int:
+        """Dimension of x = [y^(k); y^(ℓ)]."""
+        return self.svm.n_features_in_
+
+    @property
+    def sigma(self) -> float:
+        """Kernel width σ_s (Eq. 3.9), in units of u."""
+        return self.svm.sigma
+
+    @property
+    def nu(self) -> float:
+        """ν of Eq. 3.12."""
+        return self.svm.nu
+
+    @property
+    def info_(self):
+        """The SVM solve's :class:`pss_opt.opt.SolveInfo`."""
+        return self.svm.info_
+
+    @property
+    def uses_frame(self) -> bool:
+        """Whether u differs from x (a contact frame or a weight)."""
+        return bool(np.any(self.shift != 0) or self.weight != 1.0)
+
+    @property
+    def transform_matrix(self) -> np.ndarray:
+        """T, shape (d, d): u = T x."""
+        dk, dl = self.shift.shape
+        T = np.eye(dk + dl)
+        T[:dk, dk:] = -self.shift
+        T[dk:, dk:] *= self.weight
+        return T
+
+    def transform(self, X) -> np.ndarray:
+        """u = T x for each row of ``X`` (n, d) or (d,)."""
+        return _to_u(self._points(X), self.shift, self.weight)
+
+    def decision_function(self, X) -> np.ndarray | float:
+        """F_ij(x) at each row of ``X`` (n, d); a float for one (d,)."""
+        return self.svm.decision_function(self.transform(X))
+
+    def gradient(self, X) -> np.ndarray:
+        """∂F_ij/∂x = Tᵀ ∂F_u/∂u at each row of ``X``: (n, d) or (d,)."""
+        return self.svm.gradient(self.transform(X)) @ self.transform_matrix
+
+    def predict(self, X) -> np.ndarray | int:
+        """+1 (mode i) where F(x) > 0, else −1 (mode j)."""
+        return self.svm.predict(self.transform(X))
+
+    def casadi_expr(self, x):
+        """F_ij(x) as a CasADi expression of a column ``x`` (d, 1)."""
+        import casadi as ca
+
+        if not isinstance(x, ca.SX | ca.MX | ca.DM) or x.shape != (self.n_features_in_, 1):
+            raise InvalidInputError(f"x must be a CasADi column of shape "
+                                    f"({self.n_features_in_}, 1), got {getattr(x, 'shape', x)}")
+        return self.svm.casadi_expr(ca.mtimes(ca.DM(self.transform_matrix), x))
+
+    def slice(self, level) -> KernelSVM:
+        """F_ij restricted to y^(ℓ) = ``level``, as a Gaussian expansion on x.
+
+        At a fixed y^(ℓ) = L, ‖T(x − T⁻¹s_c)‖² = ‖y^(k) − (s_c^k + D L)‖² + ‖w L − s_c^ℓ‖²,
+        so F is a :class:`KernelSVM` on x with support vectors [s_c^k + D L; L] and weights
+        d_c u_c exp(−‖w L − s_c^ℓ‖² / σ_s²); it equals F wherever y^(ℓ) = L (for the
+        contour solver, whose kernel form is isotropic in x).
+        """
+        dk, dl = self.shift.shape
+        level = as_finite_array(level, "level", ndim=1, shape=(dl,))
+        sv = self.svm.support_vectors_
+        damp = np.exp(-np.sum((self.weight * level - sv[:, dk:]) ** 2, axis=1) / self.sigma**2)
+        vectors = np.hstack([sv[:, :dk] + level @ self.shift.T,
+                             np.broadcast_to(level, (len(sv), dl))])
+        return replace(self.svm, support_vectors_=vectors, dual_coef_=self.svm.dual_coef_ * damp)
+
+    def _points(self, X) -> np.ndarray:
+        points = as_finite_array(X, "X")
+        if points.ndim not in (1, 2) or points.shape[-1] != self.n_features_in_:
+            raise InvalidInputError(f"X must have shape (n, {self.n_features_in_}) or "
+                                    f"({self.n_features_in_},), got {np.shape(X)}")
+        return points
+
+
 # --------------------------------------------------------------------------- the boundary
 
 
@@ -167,8 +343,9 @@ class ModeBoundary:
         Groups k = T(i) and ℓ = T(j): O^k touches O^ℓ.
     cause_idx, effect_idx : tuple of int
         Indices into **y** of y^(k) and y^(ℓ); x = [y^(k); y^(ℓ)] = y[cause_idx + effect_idx].
-    svm : KernelSVM
-        F_ij(x) (Eq. 3.10), positive in mode i, in raw x coordinates.
+    svm : ContactFrameSVM
+        F_ij(x) (Eq. 3.10), positive in mode i, evaluated at raw x (its kernel may work on
+        the contact frame's coordinates u = T x, see the module notes).
     before, after : ndarray (m, dim k + dim ℓ)
         B^0_ij (free, mode i) and B^1_ij (in contact, mode j) of Eq. 3.8, one row per event.
     levels : ndarray (n_levels, dim ℓ)
@@ -183,7 +360,7 @@ class ModeBoundary:
     effect: int
     cause_idx: tuple[int, ...]
     effect_idx: tuple[int, ...]
-    svm: KernelSVM = field(repr=False)
+    svm: ContactFrameSVM = field(repr=False)
     before: np.ndarray = field(repr=False)
     after: np.ndarray = field(repr=False)
     levels: np.ndarray = field(repr=False)
@@ -229,9 +406,26 @@ class ModeBoundary:
         y_l = as_finite_array(y_l, "y_l", ndim=1, shape=(len(self.effect_idx),))
         return int(np.argmin(np.linalg.norm(self.levels - y_l, axis=1)))
 
-    def curve_for(self, y_l) -> Curve:
-        """The curve z_ij(s) of the level nearest to y^(ℓ)."""
-        return self.curves[self.level_index(y_l)]
+    def curve_for(self, y_l, level: int | None = None) -> Curve:
+        """The curve z_ij(s) of the level nearest to y^(ℓ) (or of level index ``level``),
+        carried to y^(ℓ) along the contact frame.
+
+        Under a contact frame D (:class:`ContactFrameSVM`) the boundary at y^(ℓ) is the
+        one at the level y_(b)^(ℓ) moved by D (y^(ℓ) − y_(b)^(ℓ)) (up to F's weak
+        dependence on w y^(ℓ)), so the curve's nodes are moved by that; ``fixed`` becomes
+        y^(ℓ). At the level itself, or without a frame, the stored curve is returned.
+        """
+        if level is None:
+            level = self.level_index(y_l)
+        elif not (isinstance(level, int | np.integer) and 0 <= level < len(self.curves)):
+            raise InvalidInputError(f"level must be an index in [0, {len(self.curves)}), got "
+                                    f"{level!r}")
+        curve = self.curves[level]
+        y_l = as_finite_array(y_l, "y_l", ndim=1, shape=(len(self.effect_idx),))
+        move = self.svm.shift @ (y_l - curve.fixed) if hasattr(self.svm, "shift") else 0.0
+        if not np.any(move):
+            return curve
+        return replace(curve, nodes=curve.nodes + move, fixed=y_l)
 
     def parameter(self, y_k, y_l) -> np.ndarray | float:
         """Boundary parameter s of the contact position y^(k) (n, dim k) or (dim k,) at y^(ℓ)."""
@@ -246,7 +440,8 @@ class ModeBoundary:
         return 0.0, float(self.curve_for(y_l).s_max)
 
     def point(self, s, y_l) -> np.ndarray:
-        """z_ij(s) on the curve of the level nearest to y^(ℓ): the planner's subgoal."""
+        """z_ij(s) on the curve of the level nearest to y^(ℓ), carried to y^(ℓ)
+        (:meth:`curve_for`): the planner's subgoal."""
         return self.curve_for(y_l).z(s)
 
 
@@ -255,7 +450,8 @@ class ModeBoundary:
 
 def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
                    sigma: float | None = None, nu: float = 1000.0, solver: str = "clarabel",
-                   breaks: bool = True, min_events: int = 5, level_width: float | None = None,
+                   folds: int = 3, breaks: bool = True, min_events: int = 5,
+                   level_width: float | None = None,
                    min_level_events: int = 10, n_nodes: int = 9, alpha_ext: float = 1.0,
                    alpha_int: float = 0.3, contour_solver: str = "sqp",
                    strict: bool = False) -> tuple[ModeBoundary, ...]:
@@ -268,17 +464,24 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
     modes : ModeStructure
         From :func:`pss_opt.learn.modes.find_modes` on the same samples.
     sigma : float, optional
-        Kernel width σ_s (Eq. 3.9), raw units. Default: sqrt(tr Cov(B_ij)) per boundary.
+        Kernel width σ_s (Eq. 3.9), raw units: the paper's kernel on x with this width, no
+        model selection. Default (None): chosen with the kernel's coordinates by
+        cross-validation on B_ij (see the module notes).
     nu : float
         ν of Eq. 3.12 (larger: harder margin).
     solver : str
         SVM solver, see ``available_solvers("svm")``.
+    folds : int
+        Folds of the model selection (≥ 2), or 0: no selection, the paper's kernel on x
+        with σ_s = sqrt(tr Cov(B_ij)). Boundaries with fewer than 15 events, or without a
+        contact frame (fewer than max(10, 2 dim k dim ℓ) logged contact steps), are not
+        selected on.
     breaks : bool
         Also use contact breaks j → i (labels swapped) as boundary data.
     min_events : int
         Boundaries observed fewer times are skipped.
     level_width : float, optional
-        Spacing of the levels y_(b)^(ℓ), units of y^(ℓ). Default σ_s / 4.
+        Spacing of the levels y_(b)^(ℓ), units of y^(ℓ). Default sqrt(tr Cov(B_ij)) / 4.
     min_level_events : int
         Events within ``level_width`` / 2 needed to make a level.
     n_nodes : int
@@ -310,13 +513,15 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         raise InvalidInputError(f"modes was found on {len(modes.mode_of)} samples but the log "
                                 f"has {len(Y)}; pass the log find_modes was run on")
     for name, value, low in (("min_events", min_events, 2), ("n_nodes", n_nodes, 3),
-                             ("min_level_events", min_level_events, 1)):
+                             ("min_level_events", min_level_events, 1), ("folds", folds, 0)):
         if not (isinstance(value, int | np.integer) and value >= low):
             raise InvalidInputError(f"{name} must be an integer >= {low}, got {value!r}")
+    if folds == 1:
+        raise InvalidInputError("folds must be 0 (no model selection) or >= 2, got 1")
     for name, value in (("sigma", sigma), ("level_width", level_width)):
         if value is not None and not (np.isscalar(value) and np.isfinite(value) and value > 0):
             raise InvalidInputError(f"{name} must be a positive number or None, got {value!r}")
-    options = dict(sigma=sigma, nu=nu, solver=solver, level_width=level_width,
+    options = dict(sigma=sigma, nu=nu, solver=solver, folds=int(folds), level_width=level_width,
                    min_level_events=min_level_events, n_nodes=int(n_nodes),
                    alpha_ext=alpha_ext, alpha_int=alpha_int, contour_solver=contour_solver,
                    strict=strict)
@@ -328,8 +533,9 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
                           f"min_events={min_events}; it is skipped (explore more)")
             continue
         cause, effect = modes.modes[j][-2:]
+        frame = _contact_frame(Y, modes, cause, effect)
         boundaries.append(_fit_one(Y, i, j, cause, effect, modes.groups[cause],
-                                   modes.groups[effect], t_free, t_contact, **options))
+                                   modes.groups[effect], t_free, t_contact, frame, **options))
     return tuple(boundaries)
 
 
@@ -352,47 +558,121 @@ def _events(modes: ModeStructure, breaks: bool) -> dict:
         elif breaks and parent.get(tr.source) == tr.target:  # break j -> i
             free, contact = found.setdefault((tr.target, tr.source), ([], []))
             free.append(tr.t)
-            contact.append(tr.t - 1)
+            # the last sample surely in contact: t - 2 when the step before it was in
+            # contact too (the hand may leave within the last step that moved the body)
+            sure = tr.t >= 2 and modes.mode_of[tr.t - 2] == tr.source
+            contact.append(tr.t - 2 if sure else tr.t - 1)
     return {key: (np.array(v[0]), np.array(v[1])) for key, v in sorted(found.items())}
 
 
-def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, *, sigma, nu,
-             solver, level_width, min_level_events, n_nodes, alpha_ext, alpha_int,
-             contour_solver, strict) -> ModeBoundary:
+def _contact_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
+                   ) -> np.ndarray | None:
+    """D (dim k, dim ℓ): the transposed polar factor of the gain A of Δy^(ℓ) ≈ A Δy^(k).
+
+    Fitted over every logged step in which group ``cause`` drives ``effect``; None with
+    fewer than max(10, 2 dim k dim ℓ) such steps.
+    """
+    k, l = list(modes.groups[cause]), list(modes.groups[effect])
+    steps = np.flatnonzero(modes.in_contact(cause, effect))
+    steps = steps[steps > 0]  # mode_of is -1 at episode starts: no step ends there
+    if len(steps) < max(10, 2 * len(k) * len(l)):
+        return None
+    d_k = Y[steps][:, k] - Y[steps - 1][:, k]
+    d_l = Y[steps][:, l] - Y[steps - 1][:, l]
+    gain = np.linalg.lstsq(d_k, d_l, rcond=None)[0].T  # A, (dim ℓ, dim k)
+    u, _, vt = np.linalg.svd(gain, full_matrices=False)
+    return (u @ vt).T
+
+
+def _to_u(points: np.ndarray, shift: np.ndarray, weight: float) -> np.ndarray:
+    """u = [y^(k) − D y^(ℓ); w y^(ℓ)] for rows x = [y^(k); y^(ℓ)]."""
+    dk = shift.shape[0]
+    return np.concatenate([points[..., :dk] - points[..., dk:] @ shift.T,
+                           weight * points[..., dk:]], axis=-1)
+
+
+def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: float, nu: float,
+            solver: str, folds: int) -> tuple[np.ndarray, float, float, float]:
+    """(D, w, σ_s, CV accuracy) of the chosen candidate (see the module notes)."""
+    n, dl = len(before), before.shape[1] - dk
+    fold = np.arange(n) % folds
+    chosen, default = None, None
+    for use_frame, weight, factor in _CANDIDATES:
+        if use_frame and frame is None:
+            continue
+        shift = frame if use_frame else np.zeros((dk, dl))
+        u_b, u_a = _to_u(before, shift, weight), _to_u(after, shift, weight)
+        sigma = factor * (float(np.sqrt(np.sum(np.var(np.vstack([u_b, u_a]), axis=0))))
+                          if use_frame else scale)
+        if sigma == 0.0:
+            continue
+        correct = np.zeros(2 * n)
+        try:
+            for f in range(folds):
+                train = fold != f
+                svm = fit_svm(np.vstack([u_b[train], u_a[train]]),
+                              np.repeat([1.0, -1.0], train.sum()), sigma=sigma, nu=nu,
+                              solver=solver)
+                correct[:n][~train] = svm.decision_function(u_b[~train]) > 0
+                correct[n:][~train] = svm.decision_function(u_a[~train]) < 0
+        except SolverError:
+            continue
+        if default is None:
+            default = correct
+            chosen = (shift, weight, sigma, float(correct.mean()))
+            continue
+        gain = correct.mean() - default.mean()
+        paired_se = np.sqrt(np.sum((correct - default) ** 2)) / len(correct)
+        if correct.mean() > chosen[3] + 1e-12 and gain > paired_se:
+            chosen = (shift, weight, sigma, float(correct.mean()))
+    if chosen is None:
+        return np.zeros((dk, dl)), 1.0, scale, float("nan")
+    return chosen
+
+
+def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, frame, *,
+             sigma, nu, solver, folds, level_width, min_level_events, n_nodes, alpha_ext,
+             alpha_int, contour_solver, strict) -> ModeBoundary:
     x_idx = list(cause_idx) + list(effect_idx)
+    dk, dl = len(cause_idx), len(effect_idx)
     before, after = Y[t_free][:, x_idx], Y[t_contact][:, x_idx]
     X = np.vstack([before, after])
     labels = np.repeat([1.0, -1.0], len(before))
+    scale = float(np.sqrt(np.sum(np.var(X, axis=0))))  # the data scale sqrt(tr Cov(B_ij))
+    if scale == 0.0:
+        raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
+    shift, weight, cv = np.zeros((dk, dl)), 1.0, float("nan")
     if sigma is None:
-        sigma = float(np.sqrt(np.sum(np.var(X, axis=0))))  # σ_s: the data scale
-        if sigma == 0.0:
-            raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
-    svm = fit_svm(X, labels, sigma=sigma, nu=nu, solver=solver)
+        sigma = scale
+        if folds >= 2 and len(before) >= _CV_MIN_EVENTS and frame is not None:
+            shift, weight, sigma, cv = _select(before, after, dk, frame, scale=scale, nu=nu,
+                                               solver=solver, folds=folds)
+    svm = ContactFrameSVM(fit_svm(_to_u(X, shift, weight), labels, sigma=sigma, nu=nu,
+                                  solver=solver), shift, weight, cv)
 
-    dk = len(cause_idx)
     y_l = before[:, dk:]  # the effect's configuration when contact starts or ends
-    levels, member = _levels(y_l, sigma / 4 if level_width is None else level_width,
-                             min_level_events)
+    width = scale / 4 if level_width is None else level_width
+    levels, member = _levels(y_l, width, min_level_events)
     if len(levels) == 0:
         # Too few events anywhere for a level: one level at the most frequent contact
         # configuration, so that planning and reachable regions still have a boundary.
         _skip(strict, f"boundary {i} -> {j}: no value of y^(ℓ) was seen in "
                       f"{min_level_events} events (min_level_events); one level is "
                       f"fitted from the {len(y_l)} events")
-        width = sigma / 4 if level_width is None else level_width
         levels, member = _levels(y_l, width, 1)
         keep = int(np.argmax(np.bincount(member[member >= 0], minlength=len(levels))))
         levels, member = levels[keep:keep + 1], np.where(member == keep, 0, -1)
     curves, kept = [], []
     for b, level in enumerate(levels):
-        samples = _project(svm, after[member == b, :dk], level, sigma)
+        at_level = svm.slice(level)  # F at y^(ℓ) = level, an isotropic expansion on x
+        samples = _project(at_level, after[member == b, :dk], level, scale)
         if len(samples) == 0:
             _skip(strict, f"boundary {i} -> {j}: no contact sample could be projected onto "
                           f"F = 0 at level {np.round(level, 4).tolist()}; the level is dropped "
                           f"(the SVM boundary may be degenerate: try another sigma or nu)")
             continue
-        curves.append(_curve(svm, samples, level, n_nodes, alpha_ext, alpha_int,
-                             contour_solver, sigma, strict))
+        curves.append(_curve(at_level, samples, level, n_nodes, alpha_ext, alpha_int,
+                             contour_solver, scale, strict))
         kept.append(b)
     return ModeBoundary(i, j, cause, effect, tuple(cause_idx), tuple(effect_idx), svm,
                         before, after, levels[kept].reshape(len(kept), levels.shape[1]),
@@ -427,11 +707,12 @@ def _levels(y_l: np.ndarray, width: float, min_count: int) -> tuple[np.ndarray, 
     return levels, member
 
 
-def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, sigma: float) -> np.ndarray:
+def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, scale: float) -> np.ndarray:
     """Points y^(k) moved onto F([y^(k); level]) = 0 by Newton steps along ∇_k F.
 
-    Steps are capped at σ_s/4; points that do not converge, or end further than σ_s from
-    where they started (they ran off to another part of the zero set), are dropped.
+    ``scale`` is the data scale sqrt(tr Cov(B_ij)), whatever σ_s is. Steps are capped at
+    scale/4; points that do not converge, or end further than ``scale`` from where they
+    started (they ran off to another part of the zero set), are dropped.
     """
     dk = y_k.shape[1]
     p = y_k.copy()
@@ -441,17 +722,20 @@ def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, sigma: float) -
         f, g = svm.decision_function(x), svm.gradient(x)[:, :dk]
         step = -(f / np.maximum((g * g).sum(axis=1), 1e-300))[:, None] * g
         norm = np.linalg.norm(step, axis=1, keepdims=True)
-        p = p + step * np.minimum(1.0, 0.25 * sigma / np.maximum(norm, 1e-300))
+        p = p + step * np.minimum(1.0, 0.25 * scale / np.maximum(norm, 1e-300))
     x = np.hstack([p, fixed])
     residual = np.abs(svm.decision_function(x)) / np.maximum(
         np.linalg.norm(svm.gradient(x)[:, :dk], axis=1), 1e-300)
-    ok = (residual < 1e-6 * sigma) & (np.linalg.norm(p - y_k, axis=1) < sigma)
+    ok = (residual < 1e-6 * scale) & (np.linalg.norm(p - y_k, axis=1) < scale)
     return p[ok]
 
 
-def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, sigma,
+def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, scale,
            strict) -> Curve:
-    """z_ij(s) at one level from its projected contact samples (see the module notes)."""
+    """z_ij(s) at one level from its projected contact samples (see the module notes).
+
+    ``svm`` is F at this level (:meth:`ContactFrameSVM.slice`), ``scale`` the data scale.
+    """
     dk = samples.shape[1] if samples.ndim == 2 else 0
     if len(samples) == 0:
         raise InvalidInputError("no contact sample could be projected onto the boundary at "
@@ -460,7 +744,7 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
     if dk == 1:
         return PolylineCurve(np.median(samples, axis=0, keepdims=True), level)
     if dk == 2:
-        chain = _zero_contour(svm, samples, level, sigma)
+        chain = _zero_contour(svm, samples, level, scale)
     else:
         centred = samples - samples.mean(axis=0)
         axis = np.linalg.svd(centred, full_matrices=False)[2][0]
@@ -484,20 +768,21 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
             _skip(strict, f"the contour at level {level} did not converge ({exc}); the "
                           f"traced F = 0 polyline is used instead")
             return PolylineCurve(nodes0, level)
-    projected = _project(svm, nodes0, level, sigma)
+    projected = _project(svm, nodes0, level, scale)
     return PolylineCurve(projected if len(projected) >= 2 else nodes0, level)
 
 
-def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, sigma: float) -> np.ndarray:
+def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, scale: float) -> np.ndarray:
     """The piece of F([y^(k); level]) = 0 that the observed samples cover, as a polyline.
 
-    F is evaluated on a grid around the samples and its zero contour traced (contourpy,
-    which matplotlib uses); the contour line nearest to most samples is kept and cut to
-    the arc they span (on a closed line: all but the widest gap between samples).
+    F is evaluated on a grid around the samples (padded by ``scale``/2) and its zero
+    contour traced (contourpy, which matplotlib uses); the contour line nearest to most
+    samples is kept and cut to the arc they span (on a closed line: all but the widest
+    gap between samples).
     """
     from contourpy import contour_generator
 
-    low, high = samples.min(axis=0) - sigma / 2, samples.max(axis=0) + sigma / 2
+    low, high = samples.min(axis=0) - scale / 2, samples.max(axis=0) + scale / 2
     axes = [np.linspace(low[c], high[c], _GRID) for c in range(2)]
     gx, gy = np.meshgrid(*axes)
     grid = np.column_stack([gx.ravel(), gy.ravel(), np.broadcast_to(level, (gx.size, len(level)))])

@@ -550,6 +550,10 @@ def _svm_learned(schema, rng, prefix, *, formulation: str | None = None) -> list
         if extra > 0:
             view = (np.asarray(b.levels[0], float) if len(b.levels)
                     else np.median(b.before[:, 2:], axis=0))
+        if hasattr(b.svm, "transform"):  # the learner's kernel coordinates u = T x
+            if view is not None:
+                view = b.svm.transform(np.concatenate([X[0, :2], view]))[2:]
+            X = b.svm.transform(X)
         out.append(Instance("svm", f"{prefix}F_{b.source}{b.target}", len(X), (X, labels),
                             {"sigma": b.svm.sigma, "nu": b.svm.nu,
                              **_svm_formulation(formulation)}, view))

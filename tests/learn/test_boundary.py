@@ -10,7 +10,12 @@ import pytest
 
 import pss_opt as pss
 from pss_opt.errors import InvalidInputError
-from pss_opt.learn.boundary import BoundaryWarning, PolylineCurve, fit_boundaries
+from pss_opt.learn.boundary import (
+    BoundaryWarning,
+    ContactFrameSVM,
+    PolylineCurve,
+    fit_boundaries,
+)
 from pss_opt.learn.explore import Recorder
 from pss_opt.learn.explore import babble as explore_babble
 from pss_opt.learn.modes import find_modes
@@ -24,11 +29,12 @@ TRUE_BOUNDARIES = {
     "case3": {(("hand.x", "hand.y"), ("tool.angle", "tool.x", "tool.y")),
               (("tool.angle", "tool.x", "tool.y"), ("ball.x", "ball.y"))},
 }
-# The issue asks for 0.95. Measured with the babbling above (held-out seed 1): case 1
-# hand -> box 0.926, box -> ball 1.0, case 2 0.936. The misclassified samples are free
-# ones within a few mm of the surface (10 % of them are closer than 3–5 mm) and contacts
-# at object positions the training run never saw; 40000 steps reach ~0.95.
-MIN_ACCURACY = 0.90
+# The issue's target. Measured with the babbling above (held-out seed 1): case 1
+# hand -> box 0.971, box -> ball 1.0, case 2 0.964 (the paper's kernel on x: 0.949,
+# 0.942). Held-out seeds 2 and 3 give 0.93 / 0.925 and 0.954 / 0.968: the misclassified
+# samples are free ones within 1–5 mm of the surface (case 1 seed 3: 10 % of them are
+# closer than 1.4 mm).
+MIN_ACCURACY = 0.95
 
 
 def babble_starts(case: str, seed: int = 0) -> np.ndarray:
@@ -81,12 +87,13 @@ def columns(world, b, wanted) -> list[int]:
 
 
 CASES = ["case1", "case2", "case3"]
-# Measured on case 3 (10,000 babbling steps): held-out accuracy 0.87 hand -> tool and
-# 0.71 tool -> ball (32 training events), and traced curves of the 5-D hand -> tool
-# boundary leave F = 0 by up to ~0.6 % of |∇F|: too few contacts in babbling.
+# Measured on case 3 (10,000 babbling steps, held-out seed 1): accuracy 0.938 hand ->
+# tool (78 training events; cross-validation keeps the paper's kernel) and 0.56 tool ->
+# ball (33 events, 16 held-out samples), and the curves traced through the 5-D hand ->
+# tool and tool -> ball boundaries leave F = 0 by up to 2–3 cm (|F|/|∇F|) between nodes.
 CASE3_SHORT = pytest.param("case3", marks=pytest.mark.xfail(
-    reason="case 3: too few tool contacts in babbling for the accuracy and curve targets",
-    strict=True))
+    reason="case 3: too few tool contacts in babbling (held-out accuracy 0.94 hand -> "
+           "tool, 0.56 tool -> ball; curves 2–3 cm off F = 0)", strict=True))
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -144,26 +151,88 @@ def test_case2_curve_nodes_lie_on_the_contact_circle():
         assert np.abs(d).max() < 0.02, d
 
 
-def test_case1_curve_nodes_lie_on_the_inflated_box():
+def case1_node_distances():
+    """|distance| of the hand -> box curve nodes to the inflated box, per level, where
+    contacts were observed (within 5 cm of an in-contact sample of that box position)."""
     world = babble("case1", 0)[0]
     b = named("case1")[(("hand.x", "hand.y"), ("box.x",))]
-    assert len(b.curves) >= 3  # the box starts anywhere in [0.6, 0.9]
     hand = columns(world, b, ("hand.x", "hand.y"))
-    checked = 0
+    box = columns(world, b, ("box.x",))[0]
+    out = []
     for curve in b.curves:
         center = np.array([curve.fixed[0], 0.15])
         d = rounded_box_distance(curve.nodes[:, hand], center, np.array([0.2, 0.15]), 0.05)
         # Only where contacts were observed: pressing on the box's top moves nothing (the
         # floor blocks it), so no transition, no data there; F is extrapolated over it.
-        observed = b.after[np.abs(b.after[:, 2] - curve.fixed[0]) < 0.05][:, :2]
+        observed = b.after[np.abs(b.after[:, box] - curve.fixed[0]) < 0.05][:, hand]
         near = np.min(np.linalg.norm(curve.nodes[:, None] - observed[None], axis=2), axis=1) \
             < 0.05
-        # Issue target 0.02. Measured: the sides ≤ 0.01, the nodes at the top-left corner
-        # and ends up to 0.046 (a kernel of width σ_s ≈ 0.38 rounds a corner of radius 0.05).
-        assert np.abs(d[near]).max() < 0.05, (curve.fixed, d)
-        assert np.median(np.abs(d[near])) < 0.02, (curve.fixed, d)
-        checked += near.sum()
-    assert checked >= 3 * len(b.curves)
+        out.append(np.abs(d[near]))
+    return b, out
+
+
+def test_case1_curve_nodes_lie_on_the_inflated_box():
+    b, distances = case1_node_distances()
+    assert len(b.curves) >= 3  # the box starts anywhere in [0.6, 0.9]
+    assert sum(len(d) for d in distances) >= 3 * len(b.curves)
+    for curve, d in zip(b.curves, distances, strict=True):
+        # Measured: sides ≤ 0.01, the top-left corner's end nodes 0.019–0.021 (the paper's
+        # kernel on x: up to 0.039 there).
+        assert d.max() < 0.025, (curve.fixed, d)
+        assert np.median(d) < 0.01, (curve.fixed, d)
+
+
+@pytest.mark.xfail(reason="case 1: the curves' end nodes at the box's top-left corner lie "
+                          "0.019-0.021 off the surface (the top is never touched, so F is "
+                          "extrapolated over it and rounds the corner)", strict=True)
+def test_case1_curve_nodes_within_the_issue_target():
+    _, distances = case1_node_distances()
+    assert max(d.max() for d in distances) < 0.02
+
+
+def test_case1_contact_samples_lie_on_the_surface():
+    """B^1 holds samples in contact: an onset's first, a break's last sure one (t - 2)."""
+    world = babble("case1", 0)[0]
+    b = named("case1")[(("hand.x", "hand.y"), ("box.x",))]
+    hand = columns(world, b, ("hand.x", "hand.y"))
+    box = columns(world, b, ("box.x",))[0]
+    center = np.column_stack([b.after[:, box], np.full(b.n_events, 0.15)])
+    d = rounded_box_distance(b.after[:, hand], center, np.array([0.2, 0.15]), 0.05)
+    # Measured: 4 of 219 beyond 2 mm (one-step contacts); with the sample just before each
+    # break (t - 1) 30 of them are, up to 3 cm off.
+    assert np.mean(np.abs(d) < 0.002) >= 0.95, np.sort(np.abs(d))[-10:]
+    d_free = rounded_box_distance(b.before[:, hand], np.column_stack(
+        [b.before[:, box], np.full(b.n_events, 0.15)]), np.array([0.2, 0.15]), 0.05)
+    assert np.all(d_free > 0)  # B^0 is free
+
+
+def test_curves_carried_along_the_contact_frame_follow_the_moved_box():
+    """A level's curve moved by D (y^(ℓ) − level) lies on the box at y^(ℓ): the planner
+    gets a boundary point wherever the box now is, not only at the levels."""
+    world = babble("case1", 0)[0]
+    b = named("case1")[(("hand.x", "hand.y"), ("box.x",))]
+    hand = columns(world, b, ("hand.x", "hand.y"))
+    curve = b.curves[0]
+    for move in (0.05, -0.1):
+        carried = b.curve_for(curve.fixed + move, level=0)
+        np.testing.assert_array_equal(carried.fixed, curve.fixed + move)
+        s = np.linspace(0.0, carried.s_max, 9)
+        d_moved = rounded_box_distance(carried.z(s)[:, hand], np.array([curve.fixed[0] + move,
+                                       0.15]), np.array([0.2, 0.15]), 0.05)
+        d_stored = rounded_box_distance(curve.z(s)[:, hand], np.array([curve.fixed[0] + move,
+                                        0.15]), np.array([0.2, 0.15]), 0.05)
+        d_own = rounded_box_distance(curve.z(s)[:, hand], np.array([curve.fixed[0], 0.15]),
+                                     np.array([0.2, 0.15]), 0.05)
+        # as close to the moved box as the stored curve is to its own (measured: within
+        # 7 mm; D's hand.y entry is -0.067); the stored curve is |move| off the moved box
+        np.testing.assert_allclose(d_moved, d_own, atol=0.01)
+        assert np.median(np.abs(d_stored)) > 0.04, d_stored
+    with pytest.raises(InvalidInputError, match="level"):
+        b.curve_for(curve.fixed, level=len(b.curves))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        paper = fit_boundaries(*babble("case1", 0)[1:], folds=0)[0]  # no frame: not carried
+    assert paper.curve_for(paper.levels[0] + 0.05) is paper.curves[0]
 
 
 def test_case1_box_ball_boundary_is_a_point():
@@ -188,6 +257,62 @@ def test_gradient_matches_finite_differences(case):
         assert isinstance(b.value(x[0]), float) and b.gradient(x[0]).shape == x[0].shape
 
 
+def test_contact_frame_is_the_bodies_relative_position():
+    """The kernel works on u = [y^(k) - D y^(ℓ); w y^(ℓ)]: D carries the effect's motion
+    into the cause's coordinates (case 1: box.x moves with hand.x; case 2: the ball's x, y
+    with the hand's)."""
+    for case, key, expected in (
+            ("case1", (("hand.x", "hand.y"), ("box.x",)), [[1.0], [0.0]]),
+            ("case2", (("hand.x", "hand.y"), ("ball.x", "ball.y")), np.eye(2))):
+        world = babble(case, 0)[0]
+        b = named(case)[key]
+        assert isinstance(b.svm, ContactFrameSVM) and b.svm.uses_frame, b.svm
+        rows = columns(world, b, key[0])
+        cols = [c - len(rows) for c in columns(world, b, key[1])]
+        # measured: case 1 [[0.998], [-0.067]], case 2 [[0.998, 0.063], [-0.063, 0.998]]
+        np.testing.assert_allclose(b.svm.shift[np.ix_(rows, cols)], expected, atol=0.1)
+        T = b.svm.transform_matrix
+        np.testing.assert_allclose(b.svm.transform(b.after), b.after @ T.T, atol=1e-12)
+        np.testing.assert_allclose(b.value(b.after), b.svm.svm.decision_function(b.after @ T.T))
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_slices_and_casadi_expression_equal_the_boundary(case):
+    import casadi as ca
+
+    b = learned(case)[0]
+    dk = len(b.cause_idx)
+    for level in b.levels:
+        at_level = b.svm.slice(level)  # what the contour solver gets
+        x = np.hstack([b.after[:30, :dk] + 0.01, np.broadcast_to(level, (30, len(level)))])
+        np.testing.assert_allclose(at_level.decision_function(x), b.value(x), rtol=1e-9,
+                                   atol=1e-12)
+        np.testing.assert_allclose(at_level.gradient(x)[:, :dk], b.gradient(x)[:, :dk],
+                                   rtol=1e-9, atol=1e-12)
+    symbol = ca.SX.sym("x", b.svm.n_features_in_)
+    f = ca.Function("f", [symbol], [b.svm.casadi_expr(symbol)])
+    x0 = b.after[0] + 0.01
+    assert float(f(x0)) == pytest.approx(b.value(x0), rel=1e-9, abs=1e-12)
+
+
+def test_model_selection_and_the_papers_kernel():
+    _, Y, modes = babble("case2", 0)
+    auto = learned("case2")[0]
+    assert auto.svm.uses_frame and 0.9 < auto.svm.cv_accuracy <= 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        (paper,) = fit_boundaries(Y, modes, folds=0)  # Eq. 3.9 on x, σ_s = data scale
+        (fixed,) = fit_boundaries(Y, modes, sigma=0.3)  # an explicit σ_s: Eq. 3.9 on x
+    X = np.vstack([paper.before, paper.after])
+    assert not paper.svm.uses_frame and np.isnan(paper.svm.cv_accuracy)
+    assert paper.svm.sigma == pytest.approx(np.sqrt(np.var(X, axis=0).sum()))
+    np.testing.assert_array_equal(paper.svm.transform(X), X)
+    assert not fixed.svm.uses_frame and fixed.svm.sigma == 0.3
+    # the levels do not depend on the kernel
+    np.testing.assert_array_equal(paper.levels, auto.levels)
+    np.testing.assert_array_equal(fixed.levels, auto.levels)
+
+
 @pytest.mark.parametrize("case", ["case1", "case2", CASE3_SHORT])
 def test_parameter_inverts_point(case):
     for b in learned(case):
@@ -196,7 +321,10 @@ def test_parameter_inverts_point(case):
             points = b.point(s, curve.fixed)
             assert points.shape == (13, len(b.cause_idx))
             np.testing.assert_allclose(b.parameter(points, curve.fixed), s, atol=1e-6)
-            assert b.curve_for(curve.fixed + 1e-3) is curve  # nearest level (Eq. 3.32)
+            assert b.curve_for(curve.fixed) is curve  # nearest level (Eq. 3.32)
+            near = b.curve_for(curve.fixed + 1e-3)  # carried along the contact frame
+            np.testing.assert_allclose(near.nodes, curve.nodes + b.svm.shift @ np.full(
+                len(curve.fixed), 1e-3), atol=1e-12)
             if len(b.cause_idx) >= 2:  # the curve follows F = 0
                 x = np.hstack([points, np.broadcast_to(curve.fixed, (13, len(curve.fixed)))])
                 assert np.max(np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)) \
@@ -233,7 +361,8 @@ def test_fitting_is_deterministic():
     _, Y, modes = babble("case2", 0)
     again = fit_boundaries(Y, modes)
     for a, b in zip(learned("case2"), again, strict=True):
-        np.testing.assert_array_equal(a.svm.dual_coef_, b.svm.dual_coef_)
+        np.testing.assert_array_equal(a.svm.svm.dual_coef_, b.svm.svm.dual_coef_)
+        np.testing.assert_array_equal(a.svm.shift, b.svm.shift)
         for ca, cb in zip(a.curves, b.curves, strict=True):
             np.testing.assert_array_equal(ca.nodes, cb.nodes)
 
@@ -259,7 +388,8 @@ def test_bad_input_is_a_clear_error():
         fit_boundaries(Y[:-1], modes)
     with pytest.raises(InvalidInputError, match="NaN"):
         fit_boundaries(np.where(np.arange(len(Y))[:, None] == 3, np.nan, Y), modes)
-    for bad in ({"sigma": -1.0}, {"level_width": 0.0}, {"n_nodes": 2}, {"min_events": 1.5}):
+    for bad in ({"sigma": -1.0}, {"level_width": 0.0}, {"n_nodes": 2}, {"min_events": 1.5},
+                {"folds": 1}, {"folds": -2}, {"folds": 2.5}):
         with pytest.raises(InvalidInputError):
             fit_boundaries(Y, modes, **bad)
     b = learned("case2")[0]

@@ -214,9 +214,10 @@ def test_learned_svm_instances_reproduce_the_learned_boundaries(schema):
         for solver in ("clarabel", "casadi"):
             row = table.row(inst.name, solver)
             assert row.ok
-            # the learner fitted the same problem with the default solver
+            # the learner fitted the same problem (in its kernel coordinates u = T x)
+            x = np.vstack([boundary.before, boundary.after])
             np.testing.assert_allclose(row.solution.decision_function(X),
-                                       boundary.value(X), atol=1e-6)
+                                       boundary.value(x), atol=1e-6)
 
 
 def test_learned_contour_keep_step_and_ellipsoid_instances(schema):
