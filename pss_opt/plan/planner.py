@@ -24,7 +24,9 @@ Decisions where the paper is silent:
   driver, i.e. pushing at all; contact is kept by the motion maps instead.
 - Subgoals are recomputed at every step at the current y^(ℓ) (5(a): b_0 is the level
   nearest y^(ℓ)(t)) and carried onto F([z; y^(ℓ)(t)]) = 0 by continuation from the curve's
-  level (predictor along the implicit function F(z, ℓ) = 0, Newton corrector along ∇_k F),
+  level (carried along the boundary's contact frame when it has one,
+  :meth:`~pss_opt.learn.boundary.ModeBoundary.curve_for`; then predictor along the
+  implicit function F(z, ℓ) = 0, Newton corrector along ∇_k F),
   so a curve fitted at another level still gives a point of the boundary where the body
   is now. Going around the boundary into the next mode follows the planned level's curve
   carried the same way (the current level's curve may cover only part of the body).
@@ -45,6 +47,9 @@ Decisions where the paper is silent:
   is not converted by the motion map (Eq. 3.14 averages the pushes it has seen and cannot
   push beyond them: the body slides off the hand) but steered along the learned contact
   frame, as in exploration (:meth:`_Run._push`). Longer chains keep the motion maps.
+- Margins widen by ε_b for every step in which the commanded tip moved nothing (a learned
+  F = 0 that lies inside the body, e.g. over a box top that was never touched), until a
+  step moves the tip freely again.
 - When the keep-step QP is infeasible (already inside a margin), the step retries with
   zero margins, then moves straight back out along the violated rows' gradients; each
   counts as a fallback.
@@ -367,7 +372,7 @@ class Planner:
         y_l = y[list(boundary.effect_idx)]
         dk = len(boundary.cause_idx)
         if len(boundary.curves):
-            curve = boundary.curves[level] if level >= 0 else boundary.curve_for(y_l)
+            curve = boundary.curve_for(y_l, level=level if level >= 0 else None)
             z = np.asarray(curve.z(float(np.clip(s, 0.0, curve.s_max))), float)
             fixed = np.asarray(curve.fixed, float)
         else:  # midway between the free and the in-contact configurations of the events
@@ -688,7 +693,7 @@ class _Run:
         p = self.p
         step, active = self._keep(desired, rows)
         if not active.any():
-            self.follow, self.stalls = None, 0
+            self.follow = None
             return step
         length = float(np.linalg.norm(desired))
         if self.follow is None and float(step @ desired) < 0.3 * length ** 2:
@@ -740,7 +745,7 @@ class _Run:
         level = self.plan.levels[self.stage]
         key = (id(b), level, tuple(np.round(y_l, 3)))
         if self._routes.get("key") != key:
-            curve = b.curves[level] if level >= 0 else b.curve_for(y_l)
+            curve = b.curve_for(y_l, level=level if level >= 0 else None)
             points = np.asarray(curve.z(np.linspace(0.0, curve.s_max, _ROUTE_POINTS)), float)
             self._routes = {"key": key, "route": self.p._transport(
                 b, points, np.asarray(curve.fixed, float), y_l)}
@@ -786,6 +791,8 @@ class _Run:
                                         y[effect] - self.y[effect])
         if detected is None:  # commanded but nothing moved: something unlearned blocks
             self.stalls = min(self.stalls + 1, _MAX_STALLS)
+        elif np.linalg.norm(y - self.y) > 0.5 * self.p.gamma:
+            self.stalls = 0  # a free step again
         self.theta, self.y = theta, y
         self.thetas.append(theta)
         self.ys.append(y)
