@@ -105,6 +105,7 @@ from ..opt import BoundaryCurve, KernelSVM, fit_contour, fit_svm
 from ..opt._base import as_finite_array
 from .log import ExplorationLog
 from .modes import ModeStructure
+from .motion_map import polar_gain
 
 __all__ = ["BoundaryWarning", "ContactFrameSVM", "ModeBoundary", "PolylineCurve",
            "fit_boundaries"]
@@ -281,7 +282,9 @@ class ContactFrameSVM:
 
     def transform(self, X) -> np.ndarray:
         """u = T x for each row of ``X`` (n, d) or (d,)."""
-        return _to_u(self._points(X), self.shift, self.weight)
+        points, single = self.svm._points(X)  # x and u have the same dimension
+        u = _to_u(points, self.shift, self.weight)
+        return u[0] if single else u
 
     def decision_function(self, X) -> np.ndarray | float:
         """F_ij(x) at each row of ``X`` (n, d); a float for one (d,)."""
@@ -320,12 +323,6 @@ class ContactFrameSVM:
                              np.broadcast_to(level, (len(sv), dl))])
         return replace(self.svm, support_vectors_=vectors, dual_coef_=self.svm.dual_coef_ * damp)
 
-    def _points(self, X) -> np.ndarray:
-        points = as_finite_array(X, "X")
-        if points.ndim not in (1, 2) or points.shape[-1] != self.n_features_in_:
-            raise InvalidInputError(f"X must have shape (n, {self.n_features_in_}) or "
-                                    f"({self.n_features_in_},), got {np.shape(X)}")
-        return points
 
 
 # --------------------------------------------------------------------------- the boundary
@@ -577,11 +574,7 @@ def _contact_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
     steps = steps[steps > 0]  # mode_of is -1 at episode starts: no step ends there
     if len(steps) < max(10, 2 * len(k) * len(l)):
         return None
-    d_k = Y[steps][:, k] - Y[steps - 1][:, k]
-    d_l = Y[steps][:, l] - Y[steps - 1][:, l]
-    gain = np.linalg.lstsq(d_k, d_l, rcond=None)[0].T  # A, (dim ℓ, dim k)
-    u, _, vt = np.linalg.svd(gain, full_matrices=False)
-    return (u @ vt).T
+    return polar_gain(Y, steps, k, l).T
 
 
 def _to_u(points: np.ndarray, shift: np.ndarray, weight: float) -> np.ndarray:

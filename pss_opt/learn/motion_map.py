@@ -294,8 +294,14 @@ def contact_frame(log, modes, mode: int) -> np.ndarray | None:
     steps = steps[steps > 0]
     if len(steps) <= 2 * len(tip) + 2:
         return None
-    d_hand = log.y[steps][:, hand] - log.y[steps - 1][:, hand]
-    d_tip = log.y[steps][:, tip] - log.y[steps - 1][:, tip]
-    gain = np.linalg.lstsq(d_hand, d_tip, rcond=None)[0].T
+    return polar_gain(log.y, steps, hand, tip)
+
+
+def polar_gain(Y: np.ndarray, steps: np.ndarray, driver, driven) -> np.ndarray:
+    """The orthogonal polar factor of the least-squares gain A of Δy[driven] ≈ A Δy[driver]
+    over the steps ending at ``steps`` (shape (dim driven, dim driver))."""
+    d_driver = Y[steps][:, driver] - Y[steps - 1][:, driver]
+    d_driven = Y[steps][:, driven] - Y[steps - 1][:, driven]
+    gain = np.linalg.lstsq(d_driver, d_driven, rcond=None)[0].T
     u, _, vt = np.linalg.svd(gain, full_matrices=False)
     return u @ vt
