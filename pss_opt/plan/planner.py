@@ -61,6 +61,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import lsq_linear
 
 from ..errors import InvalidInputError, SolverError, UnknownNameError, UnreachableTargetError
 from ..learn.motion_map import contact_frame
@@ -259,6 +260,8 @@ class Planner:
             self._joint_step = float(steps.max()) if steps.size else 0.0
         else:
             self._joint_step = float(self.max_joint_step)
+        theta = np.asarray(self.schema.log.theta, float)
+        self._theta_range = (theta.min(axis=0), theta.max(axis=0))
         if not self._joint_step > 0:
             raise InvalidInputError("max_joint_step must be positive (the exploration log "
                                     "has no motion)")
@@ -314,7 +317,7 @@ class Planner:
             # Learned where the bodies were elsewhere: chaining through the last contact
             # lets the earlier transitions use the levels of the current configuration.
             try:
-                return self._chained(y0, target)
+                return self._chained(y0, target, best)
             except UnreachableTargetError:
                 pass
         sequence = tuple(int(m) for m in best.sequence)
@@ -326,18 +329,30 @@ class Planner:
                     self._subgoals(sequence, s, levels, y0), region, margin,
                     self._subgoal_indices(sequence))
 
-    def _chained(self, y0: np.ndarray, target: Target) -> Plan:
-        """Backward chaining through the boundary into the target body's mode."""
+    def _chained(self, y0: np.ndarray, target: Target, found=None) -> Plan:
+        """Backward chaining through the boundary into the target body's mode.
+
+        ``found`` (a region candidate learned at other levels) gives the last transition's
+        s† and curve level; without one s† is the middle of the boundary (paper 4.3).
+        """
         modes = self.schema.modes
-        into = [b for b in self.schema.boundaries if b.effect == target.group]
+        if found is not None:
+            into = [self._boundary(*found.sequence[-2:])]
+        else:
+            into = [b for b in self.schema.boundaries if b.effect == target.group]
         if not into:
             raise UnreachableTargetError(
                 f"body {target.group} (observation indices {list(target.indices)}) has no "
                 f"learned reachable region and no learned contact boundary; explore it more")
         boundary = min(into, key=lambda b: len(modes.modes[b.target]))
-        s = 0.5 * boundary.curve_for(y0[list(boundary.effect_idx)]).s_max \
-            if len(boundary.curves) else 0.0
-        subgoal = self._subgoal(boundary, s, y0)
+        level = -1
+        if found is not None:
+            last = len(found.sequence) - 2
+            s, level = float(found.s[last]), int(found.levels[last])
+        else:
+            s = 0.5 * boundary.curve_for(y0[list(boundary.effect_idx)]).s_max \
+                if len(boundary.curves) else 0.0
+        subgoal = self._subgoal(boundary, s, y0, level)
         before = self._plan(y0, Target(boundary.cause, boundary.cause_idx, _frozen(subgoal)))
         sequence = before.sequence + (boundary.target,)
         if before.sequence[-1] != boundary.source:
@@ -346,7 +361,7 @@ class Planner:
                 f"contact {np.round(subgoal, 4).tolist()} ends in mode "
                 f"{before.sequence[-1]}, not in mode {boundary.source}")
         s_all = np.append(before.s, s)
-        return Plan(target, boundary.target, sequence, _frozen(s_all), before.levels + (-1,),
+        return Plan(target, boundary.target, sequence, _frozen(s_all), before.levels + (level,),
                     before.subgoals + (_frozen(subgoal),), "chained", float("nan"),
                     self._subgoal_indices(sequence))
 
@@ -589,9 +604,9 @@ class _Run:
         step = self._around(desired, rows, used, y[tip], goal, next_mode)
         hand = list(modes.groups[chain[0]])
         if max(len(modes.groups[g]) for g in chain) > len(hand):
-            dtheta = self._grip_step(step, tip, next_mode)
-            if dtheta is not None:
-                return dtheta
+            grip = self._grip_step(step, tip, next_mode)
+            if grip is not None:
+                return self._within_range(*grip)
         frame = p._frame(self.mode) if self.mode == plan.target_mode else None
         if frame is not None:
             step = self._push(frame, step, tip)
@@ -603,7 +618,23 @@ class _Run:
         largest = float(np.max(np.abs(dtheta)))
         if not np.isfinite(largest):
             return np.zeros_like(self.theta)
-        return dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
+        dtheta = dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
+        return self._within_range(dtheta, p.schema.kinematics.jacobian(self.theta))
+
+    def _within_range(self, dtheta: np.ndarray, jac: np.ndarray) -> np.ndarray:
+        """Δθ kept inside the joint range seen in exploration, as close as it allows.
+
+        At a joint's end of range the arm does not move that joint, so the Δθ that asks
+        for it moves nothing at all (a fully stretched arm stalls); instead the
+        bounded least-squares Δθ realises the nearest displacement J Δθ the other joints
+        can give.
+        """
+        lo, hi = self.p._theta_range
+        low, high = np.minimum(lo - self.theta, 0.0), np.maximum(hi - self.theta, 0.0)
+        if np.all((dtheta >= low) & (dtheta <= high)):
+            return dtheta
+        bounded = lsq_linear(jac, jac @ dtheta, bounds=(low, high + 1e-15))
+        return bounded.x if bounded.success else np.clip(dtheta, low, high)
 
     def _last_contact(self, boundary) -> np.ndarray | None:
         """y^(k) of the last step in ``boundary``'s target mode, while the effect body is
@@ -620,8 +651,9 @@ class _Run:
         return y_k
 
     def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
-                   ) -> np.ndarray | None:
-        """Δθ moving the tip along ``step`` through its Jacobian in θ for the grip in force.
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Δθ moving the tip along ``step`` through its Jacobian in θ for the grip in force
+        (and that Jacobian).
 
         Through a body with more coordinates than the hand (e.g. one stuck to it at a grip
         that differs per episode) the tip's pose is a function of θ alone on a manifold of
@@ -656,7 +688,7 @@ class _Run:
         largest = float(np.max(np.abs(dtheta)))
         if not np.isfinite(largest) or largest == 0.0:
             return None
-        return dtheta * min(1.0, self.p._joint_step / largest)
+        return dtheta * min(1.0, self.p._joint_step / largest), jac
 
     def _push(self, frame: np.ndarray, step: np.ndarray, tip: list[int]) -> np.ndarray:
         """The hand's step that pushes the tip along ``step``, steered by its last motion.
