@@ -7,7 +7,7 @@ and per case the median learning time.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_reproduce.py [seeds] [cases]
 
-e.g. ``bench_reproduce.py 5 case1,case2`` (default: seeds 0–4 of the three cases).
+e.g. ``bench_reproduce.py 5 case1,case2`` (default: seeds 0–9 of the three cases, issue 5).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from pss_opt.reproduce import reproduce
 
 
-def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3")) -> list[dict]:
+def run(seeds: int = 10, cases: tuple[str, ...] = ("case1", "case2", "case3")) -> list[dict]:
     """One row per (case, task): success rate and times over ``seeds`` seeds."""
     rows = []
     with tempfile.TemporaryDirectory() as out, warnings.catch_warnings():
@@ -57,7 +57,7 @@ def _why(task: dict) -> str:
 
 
 def main() -> None:
-    seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 10
     cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
     rows = run(seeds, cases)
     head = ("case", "task", "success", "steps", "plan_ms", "execute_s", "learn_s", "failures")
