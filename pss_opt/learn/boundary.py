@@ -67,18 +67,35 @@ Decisions where the paper is silent:
   ``min_level_events`` events gives one level, the median y^(ℓ) of its events. An object
   that always starts at one place gives one level; one that starts anywhere in a range
   gives several, about ``level_width`` apart.
-- Curves (section 3.5), one per level. The in-contact samples of the level's events are
-  first projected onto the slice F([y^(k); y_(b)]) = 0 by Newton steps along ∇F, so that
-  samples observed at a slightly different y^(ℓ) lie on this level's boundary.
+- Curves (section 3.5), one per level, traced through the level's in-contact samples
+  only: a curve never runs where no contact was observed except between two observed
+  contacts. The samples used are the *sure* ones, of contacts that lasted more than one
+  step (the hand touched the body at that sample, not only somewhere within the step:
+  on case 1 all 4 of 219 B^1 samples more than 2 mm off the box are one-step contacts,
+  up to 14 mm, and the curve's ends sat on them; with fewer than 3 sure samples at a
+  level all of them are used). They are carried to the level along the contact frame,
+  y^(k) + D (y_(b)^(ℓ) − y^(ℓ)) (Newton steps from the raw sample at a box 8 cm away
+  slid up the box's corner and ended curves 7 cm off it, 11 cm past the data), then
+  projected onto the slice F([y^(k); y_(b)]) = 0 by Newton steps along ∇F.
 
-  * dim y^(k) = 2: the projected samples are ordered by angle around their centroid, cut
-    at the widest angular gap, and L nodes are spaced evenly along them by arc length;
-    :func:`pss_opt.opt.fit_contour` then moves the interior nodes onto F = 0 (the
+  * dim y^(k) = 2: F = 0 is traced on a grid around the samples padded by the data
+    scale (:func:`_zero_contour`); the line nearest to most samples is kept and cut to
+    the arc the samples span. On a
+    closed line the cut is the widest gap between samples, unless a gap runs further
+    than a quarter of the data scale from every place the cause was ever logged at
+    (carried to the level like the samples): then the gap running furthest from them.
+    The hand never reaches below the floor, and on case 1 the gaps over the box's top
+    and under it can be equally long (seed 2: 0.671 both; the curve went under the box,
+    9 cm inside the floor). L nodes are spaced evenly along the arc by arc length and
+    :func:`pss_opt.opt.fit_contour` moves the interior nodes onto F = 0 (the
     initialisation decides the local minimum: it follows the data, never a straight line
-    across flat regions of F). The end nodes are the extreme observed samples, which is
-    where section 3.5's extension takes them; fit_contour's ``data=`` rule is not used
-    because on boundaries observed all around (case 2's ball) the sample furthest along
-    an end tangent lies on the far side of the loop.
+    across flat regions of F); a fitted curve that leaves the traced line by more than
+    a quarter of the data scale is replaced by the traced polyline (a safeguard: on
+    cases 1 and 2, seeds 0–4, the nodes stay within 0.1 mm of it). The end nodes are the
+    extreme observed samples, which is where section 3.5's extension takes them;
+    fit_contour's ``data=`` rule is not used because on boundaries observed all around
+    (case 2's ball) the sample furthest along an end tangent lies on the far side of the
+    loop.
   * dim y^(k) = 1: the boundary slice is a point (the median of the projected samples);
     its curve has one node and s = 0.
   * dim y^(k) ≥ 3 (the paper gives no curve; e.g. an L tool's pose touching a ball): a
@@ -115,6 +132,8 @@ _GRID = 120  # grid points per axis for tracing F = 0 (the contour solver refine
 # Model candidates (contact frame?, w, σ_s / data scale of u), the paper's default first.
 _CANDIDATES = ((False, 1.0, 1.0), (True, 0.3, 1.0))
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
+_MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
+_MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
 
 
 class BoundaryWarning(UserWarning):
@@ -524,7 +543,7 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
                    strict=strict)
 
     boundaries = []
-    for (i, j), (t_free, t_contact) in _events(modes, breaks).items():
+    for (i, j), (t_free, t_contact, sure) in _events(modes, breaks).items():
         if len(t_free) < min_events:
             _skip(strict, f"boundary {i} -> {j} was observed {len(t_free)} times, fewer than "
                           f"min_events={min_events}; it is skipped (explore more)")
@@ -532,7 +551,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         cause, effect = modes.modes[j][-2:]
         frame = _contact_frame(Y, modes, cause, effect)
         boundaries.append(_fit_one(Y, i, j, cause, effect, modes.groups[cause],
-                                   modes.groups[effect], t_free, t_contact, frame, **options))
+                                   modes.groups[effect], t_free, t_contact, sure, frame,
+                                   **options))
     return tuple(boundaries)
 
 
@@ -543,23 +563,31 @@ def _skip(strict: bool, message: str) -> None:
 
 
 def _events(modes: ModeStructure, breaks: bool) -> dict:
-    """{(i, j): (free sample indices, in-contact sample indices)} for each onset type."""
+    """{(i, j): (free sample indices, in-contact sample indices, sure)} per onset type.
+
+    ``sure`` marks the in-contact samples of contacts that lasted more than one step: the
+    hand was touching the body at that sample, not only at some instant of the step.
+    """
     parent = {m: modes.modes.index(c[:-1]) for m, c in enumerate(modes.modes)
               if len(c) > 1 and c[:-1] in modes.modes}
-    found: dict[tuple[int, int], tuple[list, list]] = {}
+    mode_of, n = modes.mode_of, len(modes.mode_of)
+    found: dict[tuple[int, int], tuple[list, list, list]] = {}
     for tr in modes.transitions:
         if parent.get(tr.target) == tr.source:  # onset i -> j: free before, contact after
-            free, contact = found.setdefault((tr.source, tr.target), ([], []))
+            free, contact, sure = found.setdefault((tr.source, tr.target), ([], [], []))
             free.append(tr.t - 1)
             contact.append(tr.t)
+            sure.append(tr.t + 1 < n and mode_of[tr.t + 1] == tr.target)
         elif breaks and parent.get(tr.source) == tr.target:  # break j -> i
-            free, contact = found.setdefault((tr.target, tr.source), ([], []))
+            free, contact, sure = found.setdefault((tr.target, tr.source), ([], [], []))
             free.append(tr.t)
             # the last sample surely in contact: t - 2 when the step before it was in
             # contact too (the hand may leave within the last step that moved the body)
-            sure = tr.t >= 2 and modes.mode_of[tr.t - 2] == tr.source
-            contact.append(tr.t - 2 if sure else tr.t - 1)
-    return {key: (np.array(v[0]), np.array(v[1])) for key, v in sorted(found.items())}
+            two = tr.t >= 2 and mode_of[tr.t - 2] == tr.source
+            contact.append(tr.t - 2 if two else tr.t - 1)
+            sure.append(two)
+    return {key: (np.array(v[0]), np.array(v[1]), np.array(v[2], dtype=bool))
+            for key, v in sorted(found.items())}
 
 
 def _contact_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
@@ -623,7 +651,7 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
     return chosen
 
 
-def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, frame, *,
+def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, sure, frame, *,
              sigma, nu, solver, folds, level_width, min_level_events, n_nodes, alpha_ext,
              alpha_int, contour_solver, strict) -> ModeBoundary:
     x_idx = list(cause_idx) + list(effect_idx)
@@ -658,14 +686,21 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, f
     curves, kept = [], []
     for b, level in enumerate(levels):
         at_level = svm.slice(level)  # F at y^(ℓ) = level, an isotropic expansion on x
-        samples = _project(at_level, after[member == b, :dk], level, scale)
+        mine = member == b
+        if np.count_nonzero(mine & sure) >= _MIN_SURE:
+            mine &= sure  # one-step contacts may lie off the surface: not the curve's ends
+        # carried to the level along the contact frame first (zero shift: unchanged)
+        samples = _project(at_level, after[mine, :dk] + (level - after[mine, dk:]) @ shift.T,
+                           level, scale)
         if len(samples) == 0:
             _skip(strict, f"boundary {i} -> {j}: no contact sample could be projected onto "
                           f"F = 0 at level {np.round(level, 4).tolist()}; the level is dropped "
                           f"(the SVM boundary may be degenerate: try another sigma or nu)")
             continue
+        # where the cause has been, relative to the effect as it is at this level
+        visited = Y[:, list(cause_idx)] + (level - Y[:, list(effect_idx)]) @ shift.T
         curves.append(_curve(at_level, samples, level, n_nodes, alpha_ext, alpha_int,
-                             contour_solver, scale, strict))
+                             contour_solver, scale, strict, visited))
         kept.append(b)
     return ModeBoundary(i, j, cause, effect, tuple(cause_idx), tuple(effect_idx), svm,
                         before, after, levels[kept].reshape(len(kept), levels.shape[1]),
@@ -724,7 +759,7 @@ def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, scale: float) -
 
 
 def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, scale,
-           strict) -> Curve:
+           strict, visited=None) -> Curve:
     """z_ij(s) at one level from its projected contact samples (see the module notes).
 
     ``svm`` is F at this level (:meth:`ContactFrameSVM.slice`), ``scale`` the data scale.
@@ -737,7 +772,7 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
     if dk == 1:
         return PolylineCurve(np.median(samples, axis=0, keepdims=True), level)
     if dk == 2:
-        chain = _zero_contour(svm, samples, level, scale)
+        chain = _zero_contour(svm, samples, level, scale, visited)
     else:
         centred = samples - samples.mean(axis=0)
         axis = np.linalg.svd(centred, full_matrices=False)[2][0]
@@ -754,28 +789,40 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
         nodes0 = nodes0[::-1]
     if dk == 2:
         try:
-            return fit_contour(svm, level, nodes0, alpha_ext=alpha_ext, alpha_int=alpha_int,
-                               solver=contour_solver)
+            curve = fit_contour(svm, level, nodes0, alpha_ext=alpha_ext, alpha_int=alpha_int,
+                                solver=contour_solver)
         except SolverError as exc:
             # the traced zero contour is itself a boundary curve, only less smooth
             _skip(strict, f"the contour at level {level} did not converge ({exc}); the "
                           f"traced F = 0 polyline is used instead")
             return PolylineCurve(nodes0, level)
+        off = float(_polyline_distance(curve.nodes, chain).max())
+        if off > _MAX_OFF * scale:  # the solver found another part of F = 0, off the data
+            _skip(strict, f"the contour at level {level} left the F = 0 line traced through "
+                          f"the contact samples by {off:.3g} (more than {_MAX_OFF:g} x the "
+                          f"data scale {scale:.3g}); the traced polyline is used instead")
+            return PolylineCurve(nodes0, level)
+        return curve
     projected = _project(svm, nodes0, level, scale)
     return PolylineCurve(projected if len(projected) >= 2 else nodes0, level)
 
 
-def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, scale: float) -> np.ndarray:
+def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, scale: float,
+                  visited: np.ndarray | None = None) -> np.ndarray:
     """The piece of F([y^(k); level]) = 0 that the observed samples cover, as a polyline.
 
-    F is evaluated on a grid around the samples (padded by ``scale``/2) and its zero
+    F is evaluated on a grid around the samples (padded by ``scale``: with ``scale``/2 an
+    F = 0 running 15 cm over the box's top, case 1 seed 6, left the grid and split into
+    two lines, and the curve lost the far side of the box) and its zero
     contour traced (contourpy, which matplotlib uses); the contour line nearest to most
-    samples is kept and cut to the arc they span (on a closed line: all but the widest
-    gap between samples).
+    samples is kept and cut to the arc they span (on a closed line: all but one gap
+    between samples, the widest, or with ``visited`` (the cause's logged positions at
+    this level) the one running furthest from them if that is over ``scale``/4:
+    :func:`_least_visited_gap`).
     """
     from contourpy import contour_generator
 
-    low, high = samples.min(axis=0) - scale / 2, samples.max(axis=0) + scale / 2
+    low, high = samples.min(axis=0) - scale, samples.max(axis=0) + scale
     axes = [np.linspace(low[c], high[c], _GRID) for c in range(2)]
     gx, gy = np.meshgrid(*axes)
     grid = np.column_stack([gx.ravel(), gy.ravel(), np.broadcast_to(level, (gx.size, len(level)))])
@@ -792,6 +839,8 @@ def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, scale: float) -> 
     if np.allclose(line[0], line[-1]):  # closed: the samples span all but the widest gap
         gaps = np.diff(np.append(at, at[0] + arc[-1]))
         widest = int(np.argmax(gaps))
+        if visited is not None and len(gaps) > 1:
+            widest = _least_visited_gap(line, arc, at, gaps, visited, scale / 4)
         start, stop = at[(widest + 1) % len(at)], at[widest]
         if stop < start:
             stop += arc[-1]
@@ -800,6 +849,34 @@ def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, scale: float) -> 
     inside = (arc > start) & (arc < stop)
     piece_arc = np.concatenate([[start], arc[inside], [stop]])
     return np.column_stack([np.interp(piece_arc, arc, line[:, c]) for c in range(2)])
+
+
+def _least_visited_gap(line, arc, at, gaps, visited, far_enough) -> int:
+    """The gap between samples along a closed line to cut (see :func:`_zero_contour`).
+
+    The widest gap, unless some gap runs further than ``far_enough`` from every place the
+    cause was ever observed at (``visited``): then the one running furthest from them.
+    """
+    from scipy.spatial import cKDTree
+
+    far = cKDTree(visited).query(line)[0]  # each line point's distance from the visited
+    pos = np.searchsorted(np.append(at, at[0] + arc[-1]), arc, side="right") - 1
+    pos = np.where(arc < at[0], len(gaps) - 1, pos)  # before the first sample: the last gap
+    score = np.zeros(len(gaps))
+    np.maximum.at(score, np.clip(pos, 0, len(gaps) - 1), far)
+    if score.max() > far_enough:
+        return int(np.argmax(score))
+    return int(np.argmax(gaps))
+
+
+def _polyline_distance(points: np.ndarray, chain: np.ndarray) -> np.ndarray:
+    """Distance of each of ``points`` (n, d) from the polyline through ``chain`` (m, d)."""
+    if len(chain) == 1:
+        return np.linalg.norm(points - chain[0], axis=1)
+    a, seg = chain[:-1], np.diff(chain, axis=0)  # (m-1, d)
+    rel = points[:, None, :] - a[None]  # (n, m-1, d)
+    t = np.clip((rel * seg).sum(-1) / np.maximum((seg * seg).sum(-1), 1e-300), 0.0, 1.0)
+    return np.sqrt(((rel - t[..., None] * seg) ** 2).sum(-1).min(axis=1))
 
 
 def _respace(chain: np.ndarray, n_nodes: int) -> np.ndarray:

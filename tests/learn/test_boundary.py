@@ -176,18 +176,81 @@ def test_case1_curve_nodes_lie_on_the_inflated_box():
     assert len(b.curves) >= 3  # the box starts anywhere in [0.6, 0.9]
     assert sum(len(d) for d in distances) >= 3 * len(b.curves)
     for curve, d in zip(b.curves, distances, strict=True):
-        # Measured: sides ≤ 0.01, the top-left corner's end nodes 0.019–0.021 (the paper's
-        # kernel on x: up to 0.039 there).
+        # Measured: sides ≤ 0.01, the top-left corner ≤ 0.0194 (the paper's kernel on x:
+        # up to 0.039 there).
         assert d.max() < 0.025, (curve.fixed, d)
         assert np.median(d) < 0.01, (curve.fixed, d)
 
 
-@pytest.mark.xfail(reason="case 1: the curves' end nodes at the box's top-left corner lie "
-                          "0.019-0.021 off the surface (the top is never touched, so F is "
-                          "extrapolated over it and rounds the corner)", strict=True)
 def test_case1_curve_nodes_within_the_issue_target():
+    # Measured: worst 0.0194, an interior node at the top-left corner of the box at 0.637
+    # (before the curves used sure contact samples only: 0.0206, an end node on a one-step
+    # contact 13.5 mm above the box).
     _, distances = case1_node_distances()
     assert max(d.max() for d in distances) < 0.02
+
+
+@functools.cache
+def case1_schema(seed: int):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return pss.learn(pss.load_problem("case1"), seed=seed, progress=False)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_case1_learned_curves_start_and_end_on_the_contacts(seed):
+    """The schema's curves (the planner's subgoals) run on the box and end on observed
+    contacts: no curve on a stray part of F = 0, past the data or under the floor."""
+    world = pss.load_problem("case1").make_world(seed=seed)
+    (b,) = [b for b in case1_schema(seed).boundaries if len(b.cause_idx) == 2]
+    x_names = [world.observation_names[a] for a in b.x_idx]
+    assert x_names[2] == "box.x"
+    hand = [x_names.index("hand.x"), x_names.index("hand.y")]
+    for curve in b.curves:
+        d = rounded_box_distance(curve.nodes[:, hand], np.array([curve.fixed[0], 0.15]),
+                                 np.array([0.2, 0.15]), 0.05)
+        # Measured: ≤ 0.051 (F = 0 over the never-touched top at box 0.814, seed 0); before:
+        # an end 0.07 off the box past the data (seed 0), or with samples carried along D
+        # but the widest gap cut, a curve under the box, 0.087 inside the floor (seed 2).
+        assert np.abs(d).max() < 0.06, (curve.fixed, np.round(d, 3))
+        # every contact, carried along the contact frame to this level
+        carried = b.after[:, :2] + (curve.fixed - b.after[:, 2:]) @ b.svm.shift.T
+        ends = np.linalg.norm(curve.nodes[[0, -1], None] - carried[None], axis=2).min(axis=1)
+        # Measured: ≤ 0.018 (seed 4; ≤ 0.011 on the other seeds); before: up to 0.11
+        # (ends 0.035–0.11 from any contact on 5 of the 8 curves of seeds 0–4).
+        assert ends.max() < 0.025, (curve.fixed, ends)
+
+
+def test_a_contour_that_leaves_the_traced_line_is_replaced(monkeypatch):
+    """A contour solution away from the F = 0 line traced through the samples (another
+    local minimum) is not returned: the traced polyline is, with a warning."""
+    import pss_opt.learn.boundary as module
+
+    b = learned("case2")[0]
+    level = b.levels[0]
+    samples = b.after[np.linalg.norm(b.after[:, 2:] - level, axis=1) < 0.05, :2]
+    at_level = b.svm.slice(level)
+    args = (at_level, samples, level, 9, 1.0, 0.3, "sqp", 0.2, False)
+    good = module._curve(*args)
+    assert isinstance(good, pss.opt.BoundaryCurve)
+    real = module.fit_contour
+
+    def astray(*a, **k):
+        curve = real(*a, **k)
+        nodes = curve.nodes.copy()
+        nodes[1:-1] += 0.3  # interior nodes on some other part of the plane
+        return module.BoundaryCurve(nodes, curve.fixed, curve.energy, curve.energy_ext,
+                                    curve.energy_int, curve.info)
+
+    monkeypatch.setattr(module, "fit_contour", astray)
+    with pytest.warns(BoundaryWarning, match="left the F = 0 line"):
+        fallback = module._curve(*args)
+    assert isinstance(fallback, PolylineCurve)
+    np.testing.assert_allclose(fallback.nodes[[0, -1]], good.nodes[[0, -1]], atol=1e-12)
+    x = np.hstack([fallback.nodes, np.broadcast_to(level, (9, 2))])
+    assert np.max(np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)) < 0.01
+    with pytest.raises(InvalidInputError, match="left the F = 0 line"):
+        module._curve(*args[:-1], True)
 
 
 def test_case1_contact_samples_lie_on_the_surface():
