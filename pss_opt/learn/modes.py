@@ -13,6 +13,40 @@ Values in the band (tol/2, tol] are *ambiguous*: they never start a new mode, an
 keep a body in the current chain (hysteresis), so near-threshold noise neither creates
 spurious modes nor flickers the label.
 
+Groups under noise (Eq. 3.3–3.6 with footnote 4). In noise-free data the variables of one
+body change in exactly the same steps. With noise, a coordinate that moves less than the
+threshold in a step (a push along an axis, a tool that turns slowly, the first, partial
+step of a contact) looks still in that step, so "moves in the same steps" cannot be
+judged step by step alone. Groups are therefore built agglomeratively from three kinds of
+evidence, each judged on a group as a whole (it moves when any of its variables moves and
+is still when all are), merging the clearest pair first until no pair is one body:
+
+1. *Moving apart* (Eq. 3.2 over time): the fraction of g's clear moves (> 2 tol) in which
+   h is clearly still. "Clearly still" is no change at all (the paper's exact rule), or a
+   change within tol/4 that is not part of a clear displacement over the last ``_SPAN``
+   steps: y(t) − y(t − k) carries the noise of one difference (σ√2) whatever k, while a
+   steady motion grows with k, so a coordinate creeping within noise per step is seen
+   moving over several steps. Two groups whose larger such fraction is at most
+   ``separation`` move together.
+2. *Contact onsets* (the moments t_1, t_2 of Eq. 3.3–3.5): h starts moving after a rest
+   (``_REST`` steps with |Δ| ≤ tol/2 and no drift beyond tol/2 over them) while g has
+   been moving for longer than ``_LAG`` steps. A body driven by g starts this way at
+   nearly every contact (≥ 25 % of its onsets are required; 62–100 % per body in cases
+   1–3), while coordinates of one body start within a step or two of each other (the
+   first step of a contact is partial, so a small coordinate may cross the threshold a
+   step late) and are not counted. Such asymmetric onsets keep g and h apart even when
+   h moves in most of g's steps (a tool pushed for most of the exploration).
+3. *Contained without contact*: over ``_SPAN`` steps h is (almost, ≤ 10 %) never seen
+   moving while g is still, h was seen starting from rest at least three times and
+   (almost, ≤ 10 %) never under g's motion. Then h is a coordinate of g's body whose
+   motion is often within the noise (a ball pushed along x: its y looks still in most
+   steps), not a body g touches, which would show contact onsets.
+
+A pair with asymmetric contact onsets (2.) is never merged. On noise-free data 1. is the
+per-step rule (exact zeros are still) and the onsets are exact: on cases 1–3 (seeds 0–4)
+groups, modes and labels are those of the per-step rule, and with σ = 1e-3 the groups
+and chains are the true ones there too (the per-step rule split case 3's tool and ball).
+
 Decisions where the paper is silent:
 
 - A body that drops out of the moving set while the bodies before it still move
@@ -34,7 +68,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
 
 from ..errors import InvalidInputError
 from ..opt._base import as_finite_array
@@ -165,11 +198,12 @@ def find_modes(Y, starts, *, still_tol: float | np.ndarray | str = "auto",
     min_count : int
         Variables moving in fewer steps are taken as never moving (glitches).
     separation : float
-        Two variables belong to different groups when one is clearly still (|Δy| <=
-        tol/4) in more than this fraction of the steps in which the other clearly moves
-        (|Δy| > 2 tol) and the first is not ambiguous. Coordinates of one body are still
-        together only for pushes aligned with an axis (a few percent of the steps); a
-        body and the one it drives separate in every step in which only the first moves.
+        Two groups are one body when neither is clearly still (see the module notes,
+        evidence 1) in more than this fraction of the steps in which the other clearly
+        moves (|Δy| > 2 tol), unless contact onsets keep them apart. Coordinates of one
+        body are still together only for pushes aligned with an axis (a few percent of
+        the steps); a body and the one it drives separate in every step in which only
+        the first moves.
 
     Returns
     -------
@@ -197,7 +231,7 @@ def find_modes(Y, starts, *, still_tol: float | np.ndarray | str = "auto",
         ratio = np.where(absdy > 0, absdy / tol, 0.0)
     ratio[~valid] = 0.0
 
-    groups, static = _group_variables(ratio[valid], min_count, separation)
+    groups, static = _group_variables(Y, starts, ratio, tol, min_count, separation)
     if len(groups) > 62:
         raise InvalidInputError(f"found {len(groups)} groups of variables; at most 62 are "
                                 f"supported (is still_tol too small for the noise?)")
@@ -212,46 +246,136 @@ def find_modes(Y, starts, *, still_tol: float | np.ndarray | str = "auto",
                          static)
 
 
-def _group_variables(ratio: np.ndarray, min_count: int, separation: float):
-    """Partition the variables that move into groups that move synchronously."""
-    moving = ratio > 1.0
-    active = np.flatnonzero(moving.sum(axis=0) >= min_count)
-    static = tuple(int(a) for a in np.flatnonzero(moving.sum(axis=0) < min_count))
-    r = ratio[:, active]
-    # Wide margins on both sides keep noise out of the evidence: a clearly moves (> 2 tol)
-    # while b clearly moves (> tol) or is clearly still (<= tol/4).
-    strong = (r > 2.0).astype(np.int64)
-    both = strong.T @ (r > 1.0).astype(np.int64)
-    alone = strong.T @ (r <= 0.25).astype(np.int64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        apart = np.where(alone + both > 0, alone / (alone + both), 1.0)
-    # A driver is already moving when what it drives starts to move after a rest (contact
-    # onset); the reverse never happens. Counting such onsets (after `_REST` samples of
-    # clear stillness) separates the two even when the driven body moves in most steps
-    # (a tool stuck to the hand for most of the exploration). Coordinates of one body
-    # start together, and clear rests of one coordinate while the other moves are rare.
-    onset = (r > 1.0) & _after_rest(r <= 0.25, _REST)
-    through = np.zeros_like(onset)
-    through[1:] = (r[1:] > 1.0) & (r[:-1] > 1.0)
-    starts_under = through.T.astype(np.int64) @ onset.astype(np.int64)  # [a, b]: b starts, a moves
-    driven = (np.maximum(starts_under, starts_under.T) >= max(3, min_count)) & (
-        np.minimum(starts_under, starts_under.T) <= 0.2 * np.maximum(starts_under,
-                                                                     starts_under.T))
-    same = (both >= min_count) & (np.maximum(apart, apart.T) <= separation) & ~driven
-    n, labels = connected_components(same, directed=False)
-    groups = [tuple(int(a) for a in active[labels == c]) for c in range(n)]
-    return groups, static
-
-
+_SPAN = 8   # steps over which co-motion is judged (apart, Eq. 3.1 over several steps)
 _REST = 10  # samples of clear stillness before a start of motion counts as an onset
+_LAG = 2    # coordinates of one body may start up to this many steps apart (partial steps)
+# Per-sample indicators of a group (first axis of _group_features), as 0/1 floats so that
+# co-occurrence counts are matrix products.
+(_STRONG, _MOVING, _STILL, _STRONG_SPAN, _MOVING_SPAN, _STILL_SPAN, _ONSET,
+ _DRIVING) = range(8)
 
 
-def _after_rest(still: np.ndarray, length: int) -> np.ndarray:
-    """True at samples preceded by ``length`` still samples (per column)."""
-    csum = np.vstack([np.zeros((1, still.shape[1]), dtype=np.int64),
-                      np.cumsum(still, axis=0, dtype=np.int64)])
-    out = np.zeros_like(still)
-    out[length:] = (csum[length:-1] - csum[:-length - 1]) == length
+def _group_variables(Y: np.ndarray, starts: np.ndarray, ratio: np.ndarray, tol: np.ndarray,
+                     min_count: int, separation: float):
+    """Partition the variables that move into groups that move synchronously.
+
+    Agglomerative: every moving variable starts as its own group; the pair of groups with
+    the clearest joint motion (lowest :func:`_pair_evidence` score) among those that the
+    evidence calls one body is merged, until no pair is. A group's signals are the
+    strongest of its variables' (it moves when any coordinate moves, is still when all
+    are), so evidence of a body is judged on the body, e.g. the hand is at rest only when
+    all of its coordinates are.
+    """
+    moving = ratio > 1.0
+    counts = moving.sum(axis=0)
+    active = np.flatnonzero(counts >= min_count)
+    static = tuple(int(a) for a in np.flatnonzero(counts < min_count))
+    episode = np.cumsum(starts)
+    # |y(t) - y(t - _SPAN)| in threshold units, where both samples lie in one episode.
+    span = np.full(Y.shape, np.nan)
+    same_episode = episode[_SPAN:] == episode[:-_SPAN]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        span[_SPAN:][same_episode] = _in_units(np.abs(Y[_SPAN:] - Y[:-_SPAN])[same_episode],
+                                                tol)
+        # |y(t-1) - y(t-1-_REST)|: the drift over the rest window before t.
+        drift = np.full(Y.shape, np.inf)
+        same_episode = episode[_REST + 1:] == episode[:-_REST - 1]
+        drift[_REST + 1:][same_episode] = _in_units(
+            np.abs(Y[_REST:-1] - Y[:-_REST - 1])[same_episode], tol)
+
+    groups = [[int(a)] for a in active]
+    F = _group_features(ratio[:, active], drift[:, active], span[:, active])
+    while len(groups) > 1:
+        same, score = _pair_evidence(F, min_count, separation)
+        if not same.any():
+            break
+        i, j = divmod(int(np.argmin(np.where(same, score, np.inf))), len(groups))
+        i, j = min(i, j), max(i, j)
+        groups[i] = sorted(groups[i] + groups[j])
+        del groups[j]
+        F[:, i] = _group_features(*(np.fmax.reduce(x[:, groups[i]], axis=1, keepdims=True)
+                                    for x in (ratio, drift, span)))[:, 0]
+        F = np.delete(F, j, axis=1)
+    return [tuple(g) for g in groups], static
+
+
+def _in_units(absdy: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """|Δy| over the threshold; exact zeros stay still when still_tol = 0."""
+    return np.where(absdy > 0, absdy / tol, 0.0)
+
+
+def _group_features(r: np.ndarray, drift: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """Per-sample indicators (8, n, T) of n groups from their motion per step ``r``, drift
+    over the rest window before each sample and motion over ``_SPAN`` steps, each (T, n)
+    in threshold units (NaN: undefined)."""
+    moving = r > 1.0
+    # Clearly still: no change at all (Eq. 3.2), or |Δ| <= tol/4 and no clear motion over
+    # the last _SPAN steps either (a slow coordinate moves within noise per step, not
+    # over several steps).
+    still = (r == 0.0) | ((r <= 0.25) & ~(span > 1.0))
+    # An onset: the first clear move after a rest (_REST quiet steps, |Δ| <= tol/2, and no
+    # drift over them). The group drives another's onset when it moves in this step and
+    # the one before and did not itself start within ±_LAG steps.
+    rest = (_window_count(r <= 0.5, _REST) == _REST) & (drift <= 0.5)
+    first = moving & (_window_count(moving, _REST) == 0)
+    near = first.copy()
+    for s in range(1, _LAG + 1):
+        near[s:] |= first[:-s]
+        near[:-s] |= first[s:]
+    through = np.zeros_like(moving)
+    through[1:] = moving[1:] & moving[:-1]
+    flags = np.stack([r > 2.0, moving, still, span > 2.0, span > 1.0, span <= 0.25,
+                      moving & rest, through & ~near])
+    return np.ascontiguousarray(flags.transpose(0, 2, 1), dtype=np.float64)
+
+
+def _pair_evidence(F: np.ndarray, min_count: int, separation: float):
+    """Which pairs of groups are one body, and how clearly (lower is clearer).
+
+    F : (8, n, T) the groups' :func:`_group_features`. Returns ``same`` (n, n) and the
+    score: the larger of the two moving-apart fractions.
+    """
+    n = F.shape[1]
+    need = max(3, min_count)
+
+    def count(a, b):  # [g, h]: samples with indicator a of g and b of h
+        return np.rint(F[a] @ F[b].T).astype(np.int64)
+
+    # (1) Moving apart: fraction of g's clear moves (> 2 tol) in which h is clearly still
+    # rather than moving (> tol), per step and over _SPAN steps.
+    both_steps = count(_STRONG, _MOVING)
+    apart = _fraction(count(_STRONG, _STILL), both_steps)
+    apart_span = _fraction(count(_STRONG_SPAN, _STILL_SPAN), count(_STRONG_SPAN, _MOVING_SPAN))
+    # (2) Contact onsets: h starts to move while g has been moving.
+    under = count(_DRIVING, _ONSET)
+    n_onsets = np.rint(F[_ONSET].sum(axis=1)).astype(np.int64)
+    share = under / np.maximum(n_onsets, 1)[None, :]  # of h's onsets, under g's motion
+    drives = (under >= need) & (share >= 0.25) & (under.T <= 0.2 * under)
+    driven = drives | drives.T
+    # (3) Contained without contact: over _SPAN steps h is (almost) never seen moving
+    # without g, and h's starts were seen, (almost) none under g's motion: h is a
+    # coordinate of g's body whose motion per step is often within noise, not a body g
+    # touches.
+    contained = (apart_span.T <= 0.1) & (n_onsets[None, :] >= need) & (share <= 0.1)
+    score = np.maximum(apart, apart.T)
+    same = (both_steps >= min_count) & ~driven & ((score <= separation) | contained
+                                                   | contained.T)
+    same[np.diag_indices(n)] = False
+    return same, score
+
+
+def _fraction(alone: np.ndarray, both: np.ndarray) -> np.ndarray:
+    """alone / (alone + both), 1 where neither was seen."""
+    total = alone + both
+    return np.where(total > 0, alone / np.maximum(total, 1), 1.0)
+
+
+def _window_count(flags: np.ndarray, length: int) -> np.ndarray:
+    """Number of True among the ``length`` samples before each sample (per column)."""
+    csum = np.vstack([np.zeros((1, flags.shape[1]), dtype=np.int64),
+                      np.cumsum(flags, axis=0, dtype=np.int64)])
+    out = np.zeros(flags.shape, dtype=np.int64)
+    out[length:] = csum[length:-1] - csum[:-length - 1]
     return out
 
 

@@ -51,13 +51,7 @@ def test_groups_and_mode_chains_are_the_worlds(learned, case, seed):
         assert tip == chain[-1]
 
 
-# Case 3 with noise: the tool's angle changes by less than the stillness threshold
-# (6·√2·σ ≈ 8.5e-3 rad) in many steps of motion, so it is split from the tool's position.
-NOISY_CASE3 = pytest.param("case3", marks=pytest.mark.xfail(
-    reason="case 3 tool angle moves below the noise threshold; groups split", strict=False))
-
-
-@pytest.mark.parametrize("case", ["case1", "case2", NOISY_CASE3])
+@pytest.mark.parametrize("case", ["case1", "case2", "case3"])
 def test_groups_and_modes_survive_observation_noise(learned, case):
     schema, world = learned(case, 0, 1e-3)
     assert sorted(schema.modes.groups) == sorted(world.true_groups())

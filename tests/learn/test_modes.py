@@ -136,6 +136,66 @@ def test_footnote5_chains_and_order():
         [(48, 0, 2), (53, 2, 1)]
 
 
+def _noisy_tool_log(seed: int = 0, episodes: int = 200, noise: float = 1e-3):
+    """Hand (2 variables) → tool (x, y, angle) → ball (x, y), observed with noise.
+
+    Made so that step-by-step judgement fails: the tool's angle turns by less than the
+    stillness threshold in most steps, and at each contact it moves a step before the
+    position (the first step of a contact is partial); the ball is pushed along x (its y
+    creeping within noise) in half of the pushes, obliquely in the others.
+    Returns Y, starts and the true groups (columns: hand 0-1, tool 2-4, ball 5-6).
+    """
+    rng = np.random.default_rng(seed)
+    rows, starts = [], []
+    for _ in range(episodes):
+        n_hand, n_tool = rng.integers(15, 25), rng.integers(10, 30)
+        n_ball = rng.integers(0, 2) * rng.integers(8, 20)
+        n = n_hand + n_tool + n_ball
+        heading = rng.uniform(0, 2 * np.pi) + np.cumsum(rng.normal(0, 0.1, n))
+        speed = rng.uniform(0.01, 0.03)
+        hand = speed * np.column_stack([np.cos(heading), np.sin(heading)])
+        tool = np.zeros((n, 3))
+        tool[n_hand:, :2] = hand[n_hand:]
+        tool[n_hand, :2] *= 0.05                     # partial first step of the contact
+        tool[n_hand:, 2] = rng.choice([-1, 1]) * rng.uniform(0.002, 0.008, n - n_hand)
+        tool[n_hand, 2] = 0.02                       # the turn leads at the contact
+        ball = np.zeros((n, 2))
+        if n_ball:  # along x with y creeping, or oblique
+            angle = rng.choice([0.02, rng.uniform(0.3, 1.3)]) * rng.choice([-1, 1])
+            ball[n - n_ball:] = speed * np.array([np.cos(angle), np.sin(angle)])
+        steps = np.vstack([np.zeros((1, 7)), np.hstack([hand, tool, ball])])
+        rows.append(rng.uniform(-1, 1, 7) + np.cumsum(steps, axis=0))
+        starts.append(np.arange(n + 1) == 0)
+    Y = np.vstack(rows)
+    Y += rng.normal(0, noise, Y.shape)
+    return Y, np.concatenate(starts), ((0, 1), (2, 3, 4), (5, 6))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_slow_coordinates_stay_with_their_body_under_noise(seed):
+    """Step by step, the tool's angle and the ball's y look still while their body moves
+    (the code before the multi-step evidence split both off); over several steps, at the
+    onsets, and by containment they are found with their bodies."""
+    Y, starts, truth = _noisy_tool_log(seed)
+    found = find_modes(Y, starts)
+    assert set(found.groups) == set(truth)
+    assert found.groups[0] == truth[0]
+    index = {g: i for i, g in enumerate(truth)}
+    assert {tuple(index[found.groups[g]] for g in c) for c in found.modes} == \
+        {(0,), (0, 1), (0, 1, 2)}
+    # Step by step the evidence is missing: the angle is within the threshold in most of
+    # the tool's moves, and the ball's y in most of the ball's.
+    tol = found.still_tol
+    dy = np.abs(np.diff(Y, axis=0))[~starts[1:]]
+    tool_moves = dy[:, 2] > 2 * tol[2]
+    assert np.mean(dy[tool_moves, 4] <= tol[4]) > 0.5
+    ball_moves = dy[:, 5] > 2 * tol[5]
+    assert np.mean(dy[ball_moves, 6] <= tol[6]) > 0.5
+    # Noise-free, the same structure (the exact rule of Eq. 3.2).
+    clean = find_modes(*_noisy_tool_log(seed, noise=0.0)[:2])
+    assert clean.groups == found.groups and clean.modes == found.modes
+
+
 @settings(max_examples=10, deadline=None)
 @given(st.permutations(range(6)))
 def test_permuting_observations_permutes_groups(perm):
