@@ -40,6 +40,32 @@ Decisions where the paper is silent:
   seen. The y^(k) block of T is the identity, so F and ∂F/∂y^(k) keep raw units, and
   every slice at a fixed y^(ℓ) is again an isotropic Gaussian expansion on x
   (:meth:`ContactFrameSVM.slice`, which the contour solver gets).
+- Rotating frames (a further extension, for a cause with a pose, dim y^(k) > dim y^(ℓ) = 2,
+  e.g. an L tool's corner and angle touching a ball). A linear frame cannot express a
+  contact surface that turns with the cause; in the cause's own frame it is one fixed
+  shape (the tool inflated by the ball's radius). So one cause coordinate a is tried as
+  a rotation angle and a pair (p, q) as the frame origin:
+
+      u = [R(−ε y^(k)_a) (y^(ℓ) − (y^(k)_p, y^(k)_q));  w y^(k)_rest;  w y^(ℓ)],  w = 0.01,
+
+  ε = ±1 the angle's sense (the effect's coordinates may come in either order), rest the
+  cause coordinates other than p, q. Nothing names a coordinate: every (a, p, q, ε) is
+  a candidate (12 for dim y^(k) = 3; the polar contact frame does not tell the pairing,
+  on case 3 seed 1 it pairs ball.y with the tool's angle), σ_s the data scale of u. On
+  more than 80 events the candidates are screened by the same cross-validation on 80
+  events spread over the log and the best 4 go on to the full selection, under the same
+  paired-standard-error rule against the paper's kernel. D is then the translation u is
+  invariant to (D_p0 = D_q1 = 1), which carries samples and curves between levels as a
+  linear frame does; :class:`ContactFrameSVM` gives F, ∂F/∂x (through ∂u/∂x), its CasADi
+  expression and its slices for either kind. Measured on case 3 (full schedule,
+  ``pss.learn``, trained on seed s and tested on the events of the four other seeds,
+  s = 0–4): tool → ball 0.58, 0.54, 0.62, 0.55, 0.47 → 0.78, 0.75, 0.86, 0.87, 0.47
+  (seeds 0–3 choose the tool's angle and corner; seed 4 has 17 events and keeps the
+  paper's kernel). What did not help: w = 0.3 or 0.1 (0.65, 0.72 mean against 0.79 with
+  the true frame), σ_s at ½ or 2 × the data scale of u, training on sure contacts only
+  (0.78 against 0.79); the cap is the samples themselves (a free sample ~1 cm from
+  contact, one-step contacts off the surface). The hand's boundaries (dim y^(k) = 2) have
+  no rotating candidates, so cases 1 and 2 are unchanged.
 - Model selection by ``folds``-fold cross-validation on B_ij itself, folds by event index
   (event e in fold e mod ``folds``; both samples of an event in one fold). Candidates:
   the paper's kernel on x with σ_s = sqrt(tr Cov(B_ij)) (the data scale, the RMS
@@ -131,6 +157,9 @@ _PROJECT_ITER = 40  # Newton steps onto F = 0; converges in < 10 from the contac
 _GRID = 120  # grid points per axis for tracing F = 0 (the contour solver refines the nodes)
 # Model candidates (contact frame?, w, σ_s / data scale of u), the paper's default first.
 _CANDIDATES = ((False, 1.0, 1.0), (True, 0.3, 1.0))
+# Rotating-frame candidates (w, σ_s / data scale of u), tried for every (a, p, q, ε)
+_ROTATING = ((0.01, 1.0),)
+_SCREEN_EVENTS, _SCREEN_KEEP = 80, 4  # rotating frames: screened on 80 events, best 4 kept
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
@@ -225,10 +254,14 @@ Curve = BoundaryCurve | PolylineCurve
 
 @dataclass(frozen=True, eq=False)
 class ContactFrameSVM:
-    """F_ij(x) = F_u(T x): a Gaussian-kernel SVM (Eq. 3.9–3.12) on u = T x.
+    """F_ij(x) = F_u(u(x)): a Gaussian-kernel SVM (Eq. 3.9–3.12) on u(x).
 
-    ``T = [[I, −D], [0, w I]]`` maps x = [y^(k); y^(ℓ)] to u = [y^(k) − D y^(ℓ); w y^(ℓ)]
-    (see the module notes); D = 0, w = 1 is the paper's kernel on x itself.
+    Without ``rotation``, u = T x with ``T = [[I, −D], [0, w I]]``: u = [y^(k) − D y^(ℓ);
+    w y^(ℓ)] (see the module notes); D = 0, w = 1 is the paper's kernel on x itself. With
+    ``rotation = (a, p, q, ε)`` (dim ℓ = 2), u is the effect in the cause's own frame,
+    u = [R(−ε y^(k)_a) (y^(ℓ) − (y^(k)_p, y^(k)_q)); w y^(k)_rest; w y^(ℓ)] (rest: the
+    cause coordinates other than p, q, in order; ε = ±1 the sense of the angle), and D is
+    the translation u is invariant to (D_p0 = D_q1 = 1, else 0).
 
     Attributes
     ----------
@@ -241,12 +274,16 @@ class ContactFrameSVM:
     cv_accuracy : float
         Cross-validated share of B_ij's samples classified correctly by the chosen model
         (NaN when no selection was made).
+    rotation : tuple (a, p, q, ε) of int, optional
+        A rotating frame: indices into y^(k) of the angle and of the frame origin, and
+        the angle's sense ε = ±1.
     """
 
     svm: KernelSVM = field(repr=False)
     shift: np.ndarray = field(repr=False)
     weight: float = 1.0
     cv_accuracy: float = float("nan")
+    rotation: tuple[int, int, int, int] | None = None
 
     def __post_init__(self):
         shift = np.array(self.shift, dtype=float)
@@ -255,13 +292,27 @@ class ContactFrameSVM:
                                     f"{self.svm.n_features_in_}, got {shift.shape}")
         if not (np.isfinite(self.weight) and self.weight > 0):
             raise InvalidInputError(f"weight must be positive, got {self.weight!r}")
+        if self.rotation is not None:
+            dk, dl = shift.shape
+            rot = tuple(int(r) for r in np.ravel(self.rotation))
+            if dl != 2 or len(rot) != 4 or len(set(rot[:3])) != 3 or not all(
+                    0 <= r < dk for r in rot[:3]) or rot[3] not in (1, -1):
+                raise InvalidInputError(f"rotation must be (a, p, q, sense): 3 distinct indices "
+                                        f"into y^(k) (dim {dk}) and sense +1 or -1, with dim l "
+                                        f"= 2; got {self.rotation!r} with dim l = {dl}")
+            if not np.array_equal(shift, _translation(dk, rot)):
+                raise InvalidInputError("under a rotation the shift must be the translation "
+                                        f"D[p, 0] = D[q, 1] = 1 for (a, p, q, sense) = {rot}")
+            object.__setattr__(self, "rotation", rot)
         shift.setflags(write=False)
         object.__setattr__(self, "shift", shift)
         object.__setattr__(self, "weight", float(self.weight))
         object.__setattr__(self, "cv_accuracy", float(self.cv_accuracy))
 
     def __repr__(self) -> str:
-        return (f"ContactFrameSVM(frame={'contact' if self.uses_frame else 'raw'}, "
+        frame = ("rotating" if self.rotation is not None
+                 else "contact" if self.uses_frame else "raw")
+        return (f"ContactFrameSVM(frame={frame}, "
                 f"weight={self.weight:g}, sigma={self.sigma:g}, nu={self.nu:g}, "
                 f"n_support={len(self.svm.dual_coef_)})")
 
@@ -288,11 +339,14 @@ class ContactFrameSVM:
     @property
     def uses_frame(self) -> bool:
         """Whether u differs from x (a contact frame or a weight)."""
-        return bool(np.any(self.shift != 0) or self.weight != 1.0)
+        return bool(self.rotation is not None or np.any(self.shift != 0) or self.weight != 1.0)
 
     @property
     def transform_matrix(self) -> np.ndarray:
-        """T, shape (d, d): u = T x."""
+        """T, shape (d, d): u = T x (a linear frame only; see :meth:`jacobian`)."""
+        if self.rotation is not None:
+            raise InvalidInputError("a rotating frame is not linear: use jacobian(x) for "
+                                    "∂u/∂x at a point")
         dk, dl = self.shift.shape
         T = np.eye(dk + dl)
         T[:dk, dk:] = -self.shift
@@ -302,16 +356,28 @@ class ContactFrameSVM:
     def transform(self, X) -> np.ndarray:
         """u = T x for each row of ``X`` (n, d) or (d,)."""
         points, single = self.svm._points(X)  # x and u have the same dimension
-        u = _to_u(points, self.shift, self.weight)
+        u = _to_u(points, self.shift, self.weight, self.rotation)
         return u[0] if single else u
+
+    def jacobian(self, X) -> np.ndarray:
+        """∂u/∂x at each row of ``X``: (n, d, d) or (d, d) (T for a linear frame)."""
+        points, single = self.svm._points(X)
+        if self.rotation is None:
+            J = np.broadcast_to(self.transform_matrix, (len(points),) + (points.shape[1],) * 2)
+        else:
+            J = _rotation_jacobian(points, self.shift.shape[0], self.weight, self.rotation)
+        return J[0] if single else J
 
     def decision_function(self, X) -> np.ndarray | float:
         """F_ij(x) at each row of ``X`` (n, d); a float for one (d,)."""
         return self.svm.decision_function(self.transform(X))
 
     def gradient(self, X) -> np.ndarray:
-        """∂F_ij/∂x = Tᵀ ∂F_u/∂u at each row of ``X``: (n, d) or (d,)."""
-        return self.svm.gradient(self.transform(X)) @ self.transform_matrix
+        """∂F_ij/∂x = (∂u/∂x)ᵀ ∂F_u/∂u at each row of ``X``: (n, d) or (d,)."""
+        if self.rotation is None:
+            return self.svm.gradient(self.transform(X)) @ self.transform_matrix
+        return np.einsum("...i,...ij->...j", self.svm.gradient(self.transform(X)),
+                         self.jacobian(X))
 
     def predict(self, X) -> np.ndarray | int:
         """+1 (mode i) where F(x) > 0, else −1 (mode j)."""
@@ -324,20 +390,35 @@ class ContactFrameSVM:
         if not isinstance(x, ca.SX | ca.MX | ca.DM) or x.shape != (self.n_features_in_, 1):
             raise InvalidInputError(f"x must be a CasADi column of shape "
                                     f"({self.n_features_in_}, 1), got {getattr(x, 'shape', x)}")
-        return self.svm.casadi_expr(ca.mtimes(ca.DM(self.transform_matrix), x))
+        if self.rotation is None:
+            return self.svm.casadi_expr(ca.mtimes(ca.DM(self.transform_matrix), x))
+        dk, (a, p, q, sense) = self.shift.shape[0], self.rotation
+        c, s = ca.cos(x[a]), sense * ca.sin(x[a])
+        d0, d1 = x[dk] - x[p], x[dk + 1] - x[q]
+        rest = [x[r] for r in range(dk) if r not in (p, q)] + [x[dk], x[dk + 1]]
+        return self.svm.casadi_expr(ca.vertcat(c * d0 + s * d1, -s * d0 + c * d1,
+                                               *[self.weight * r for r in rest]))
 
-    def slice(self, level) -> KernelSVM:
+    def slice(self, level) -> KernelSVM | ContactFrameSVM:
         """F_ij restricted to y^(ℓ) = ``level``, as a Gaussian expansion on x.
 
         At a fixed y^(ℓ) = L, ‖T(x − T⁻¹s_c)‖² = ‖y^(k) − (s_c^k + D L)‖² + ‖w L − s_c^ℓ‖²,
         so F is a :class:`KernelSVM` on x with support vectors [s_c^k + D L; L] and weights
         d_c u_c exp(−‖w L − s_c^ℓ‖² / σ_s²); it equals F wherever y^(ℓ) = L (for the
         contour solver, whose kernel form is isotropic in x).
+
+        Under a rotating frame F is no Gaussian expansion on x at any level: the slice is a
+        ContactFrameSVM with the same frame and the w y^(ℓ) block folded into the weights
+        the same way (equal to F wherever y^(ℓ) = L; dim k ≥ 3, so no contour solver).
         """
         dk, dl = self.shift.shape
         level = as_finite_array(level, "level", ndim=1, shape=(dl,))
         sv = self.svm.support_vectors_
         damp = np.exp(-np.sum((self.weight * level - sv[:, dk:]) ** 2, axis=1) / self.sigma**2)
+        if self.rotation is not None:
+            vectors = np.hstack([sv[:, :dk], np.broadcast_to(self.weight * level, (len(sv), dl))])
+            return replace(self, svm=replace(self.svm, support_vectors_=vectors,
+                                             dual_coef_=self.svm.dual_coef_ * damp))
         vectors = np.hstack([sv[:, :dk] + level @ self.shift.T,
                              np.broadcast_to(level, (len(sv), dl))])
         return replace(self.svm, support_vectors_=vectors, dual_coef_=self.svm.dual_coef_ * damp)
@@ -605,50 +686,111 @@ def _contact_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
     return polar_gain(Y, steps, k, l).T
 
 
-def _to_u(points: np.ndarray, shift: np.ndarray, weight: float) -> np.ndarray:
-    """u = [y^(k) − D y^(ℓ); w y^(ℓ)] for rows x = [y^(k); y^(ℓ)]."""
+def _translation(dk: int, rotation: tuple[int, ...]) -> np.ndarray:
+    """D (dk, 2) with D[p, 0] = D[q, 1] = 1: moving y^(k)_p,q with y^(ℓ) keeps u."""
+    D = np.zeros((dk, 2))
+    D[rotation[1], 0] = D[rotation[2], 1] = 1.0
+    return D
+
+
+def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
+          rotation: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """u(x) for rows x = [y^(k); y^(ℓ)] (:class:`ContactFrameSVM`)."""
     dk = shift.shape[0]
+    if rotation is not None:
+        a, p, q, sense = rotation
+        c, s = np.cos(points[..., a]), sense * np.sin(points[..., a])
+        d0, d1 = points[..., dk] - points[..., p], points[..., dk + 1] - points[..., q]
+        rest = [r for r in range(dk) if r not in (p, q)]
+        return np.concatenate([np.stack([c * d0 + s * d1, -s * d0 + c * d1], axis=-1),
+                               weight * points[..., rest], weight * points[..., dk:]], axis=-1)
     return np.concatenate([points[..., :dk] - points[..., dk:] @ shift.T,
                            weight * points[..., dk:]], axis=-1)
 
 
+def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
+                       rotation: tuple[int, int, int, int]) -> np.ndarray:
+    """∂u/∂x (n, d, d) of the rotating frame at rows ``points`` (n, d)."""
+    a, p, q, sense = rotation
+    n, d = points.shape
+    c, s = np.cos(points[:, a]), sense * np.sin(points[:, a])
+    d0, d1 = points[:, dk] - points[:, p], points[:, dk + 1] - points[:, q]
+    J = np.zeros((n, d, d))
+    J[:, 0, dk], J[:, 0, dk + 1], J[:, 0, p], J[:, 0, q] = c, s, -c, -s
+    J[:, 1, dk], J[:, 1, dk + 1], J[:, 1, p], J[:, 1, q] = -s, c, s, -c
+    J[:, 0, a] += sense * (-s * d0 + c * d1)
+    J[:, 1, a] += sense * (-c * d0 - s * d1)
+    rest = [r for r in range(dk) if r not in (p, q)] + [dk, dk + 1]
+    J[:, np.arange(2, d), rest] = weight
+    return J
+
+
 def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: float, nu: float,
-            solver: str, folds: int) -> tuple[np.ndarray, float, float, float]:
-    """(D, w, σ_s, CV accuracy) of the chosen candidate (see the module notes)."""
+            solver: str, folds: int) -> tuple[np.ndarray, float, float, float, tuple | None]:
+    """(D, w, σ_s, CV accuracy, rotation) of the chosen candidate (see the module notes)."""
     n, dl = len(before), before.shape[1] - dk
-    fold = np.arange(n) % folds
+    candidates = [(frame if use_frame else np.zeros((dk, dl)), weight, factor, None)
+                  for use_frame, weight, factor in _CANDIDATES
+                  if not (use_frame and frame is None)]
+    if dl == 2 and dk > dl:  # rotating frames (see the module notes)
+        rotating = [(_translation(dk, (a, p, q)), weight, factor, (a, p, q, sense))
+                    for p in range(dk) for q in range(dk) if p != q
+                    for a in range(dk) if a not in (p, q)
+                    for sense in (1, -1) for weight, factor in _ROTATING]
+        if len(rotating) > _SCREEN_KEEP and n > _SCREEN_EVENTS:
+            # screened on every (n / _SCREEN_EVENTS)-th event, the best go on to full CV
+            sub = np.linspace(0, n - 1, _SCREEN_EVENTS).round().astype(int)
+            score = []
+            for c in rotating:
+                correct = _cv(before[sub], after[sub], c, scale, nu, solver, folds)[0]
+                score.append(-1.0 if correct is None else correct.mean())
+            rotating = [rotating[r] for r in np.argsort(score, kind="stable")[::-1][:_SCREEN_KEEP]]
+        candidates += rotating
     chosen, default = None, None
-    for use_frame, weight, factor in _CANDIDATES:
-        if use_frame and frame is None:
-            continue
-        shift = frame if use_frame else np.zeros((dk, dl))
-        u_b, u_a = _to_u(before, shift, weight), _to_u(after, shift, weight)
-        sigma = factor * (float(np.sqrt(np.sum(np.var(np.vstack([u_b, u_a]), axis=0))))
-                          if use_frame else scale)
-        if sigma == 0.0:
-            continue
-        correct = np.zeros(2 * n)
-        try:
-            for f in range(folds):
-                train = fold != f
-                svm = fit_svm(np.vstack([u_b[train], u_a[train]]),
-                              np.repeat([1.0, -1.0], train.sum()), sigma=sigma, nu=nu,
-                              solver=solver)
-                correct[:n][~train] = svm.decision_function(u_b[~train]) > 0
-                correct[n:][~train] = svm.decision_function(u_a[~train]) < 0
-        except SolverError:
+    for candidate in candidates:
+        shift, weight, _, rotation = candidate
+        correct, sigma = _cv(before, after, candidate, scale, nu, solver, folds)
+        if correct is None:
             continue
         if default is None:
             default = correct
-            chosen = (shift, weight, sigma, float(correct.mean()))
+            chosen = (shift, weight, sigma, float(correct.mean()), rotation)
             continue
         gain = correct.mean() - default.mean()
         paired_se = np.sqrt(np.sum((correct - default) ** 2)) / len(correct)
         if correct.mean() > chosen[3] + 1e-12 and gain > paired_se:
-            chosen = (shift, weight, sigma, float(correct.mean()))
+            chosen = (shift, weight, sigma, float(correct.mean()), rotation)
     if chosen is None:
-        return np.zeros((dk, dl)), 1.0, scale, float("nan")
+        return np.zeros((dk, dl)), 1.0, scale, float("nan"), None
     return chosen
+
+
+def _cv(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float, nu: float,
+        solver: str, folds: int) -> tuple[np.ndarray | None, float]:
+    """(which samples, before then after, the held-out folds classify correctly, σ_s) of
+    a candidate (D, w, factor, rotation); None when it cannot be fitted. σ_s is ``factor``
+    x the data scale of u (of x for the paper's kernel)."""
+    shift, weight, factor, rotation = candidate
+    n = len(before)
+    fold = np.arange(n) % folds
+    u_b, u_a = _to_u(before, shift, weight, rotation), _to_u(after, shift, weight, rotation)
+    framed = rotation is not None or np.any(shift != 0) or weight != 1.0
+    sigma = factor * (float(np.sqrt(np.sum(np.var(np.vstack([u_b, u_a]), axis=0))))
+                      if framed else scale)
+    if sigma == 0.0:
+        return None, sigma
+    correct = np.zeros(2 * n)
+    try:
+        for f in range(folds):
+            train = fold != f
+            svm = fit_svm(np.vstack([u_b[train], u_a[train]]),
+                          np.repeat([1.0, -1.0], train.sum()), sigma=sigma, nu=nu,
+                          solver=solver)
+            correct[:n][~train] = svm.decision_function(u_b[~train]) > 0
+            correct[n:][~train] = svm.decision_function(u_a[~train]) < 0
+    except SolverError:
+        return None, sigma
+    return correct, sigma
 
 
 def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, sure, frame, *,
@@ -662,14 +804,14 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     scale = float(np.sqrt(np.sum(np.var(X, axis=0))))  # the data scale sqrt(tr Cov(B_ij))
     if scale == 0.0:
         raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
-    shift, weight, cv = np.zeros((dk, dl)), 1.0, float("nan")
+    shift, weight, cv, rotation = np.zeros((dk, dl)), 1.0, float("nan"), None
     if sigma is None:
         sigma = scale
         if folds >= 2 and len(before) >= _CV_MIN_EVENTS and frame is not None:
-            shift, weight, sigma, cv = _select(before, after, dk, frame, scale=scale, nu=nu,
-                                               solver=solver, folds=folds)
-    svm = ContactFrameSVM(fit_svm(_to_u(X, shift, weight), labels, sigma=sigma, nu=nu,
-                                  solver=solver), shift, weight, cv)
+            shift, weight, sigma, cv, rotation = _select(before, after, dk, frame, scale=scale,
+                                                         nu=nu, solver=solver, folds=folds)
+    svm = ContactFrameSVM(fit_svm(_to_u(X, shift, weight, rotation), labels, sigma=sigma, nu=nu,
+                                  solver=solver), shift, weight, cv, rotation)
 
     y_l = before[:, dk:]  # the effect's configuration when contact starts or ends
     width = scale / 4 if level_width is None else level_width

@@ -91,6 +91,9 @@ CASES = ["case1", "case2", "case3"]
 # tool (78 training events; cross-validation keeps the paper's kernel) and 0.56 tool ->
 # ball (33 events, 16 held-out samples), and the curves traced through the 5-D hand ->
 # tool and tool -> ball boundaries leave F = 0 by up to 2–3 cm (|F|/|∇F|) between nodes.
+# With the full schedule (170–360 tool -> ball events) the rotating frame chosen by CV
+# classifies other seeds' tool -> ball samples at 0.75–0.87 (seeds 0–3; the paper's
+# kernel 0.54–0.62): still short of the target.
 CASE3_SHORT = pytest.param("case3", marks=pytest.mark.xfail(
     reason="case 3: too few tool contacts in babbling (held-out accuracy 0.94 hand -> "
            "tool, 0.56 tool -> ball; curves 2–3 cm off F = 0)", strict=True))
@@ -475,3 +478,109 @@ def test_polyline_curve_by_hand():
                                [0.3, 1.5])
     point = PolylineCurve([[2.0]], fixed=[0.0])
     assert point.nearest_parameter([7.0]) == 0.0 and point.z(0.0).tolist() == [2.0]
+
+
+def rotating_contacts(n: int = 240, seed: int = 0, order=(2, 0, 1), swap: bool = False):
+    """Synthetic events of a posed cause (x, y, angle), columns in ``order``, touching a
+    point effect (x, y), or (y, x) with ``swap``: contact where the point, in the cause's
+    own frame, is within 0.1 of (0.3, 0): a disk that turns with the cause's angle.
+    Before: 0.01–0.05 outside it."""
+    rng = np.random.default_rng(seed)
+    pose = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
+                            rng.uniform(-np.pi, np.pi, n)])
+    phi = rng.uniform(-np.pi, np.pi, n)
+
+    def effect(radius):
+        local = np.column_stack([0.3 + radius * np.cos(phi), radius * np.sin(phi)])
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        return pose[:, :2] + np.column_stack([c * local[:, 0] - s * local[:, 1],
+                                              s * local[:, 0] + c * local[:, 1]])
+
+    cols = [1, 0] if swap else [0, 1]
+    before = np.hstack([pose[:, list(order)], effect(0.1 + rng.uniform(0.01, 0.05, n))[:, cols]])
+    after = np.hstack([pose[:, list(order)], effect(0.1 - rng.uniform(0.0, 0.01, n))[:, cols]])
+    return before, after
+
+
+def rotating_svm(order=(2, 0, 1)) -> ContactFrameSVM:
+    from pss_opt.learn.boundary import _to_u, _translation
+
+    rotation = (order.index(2), order.index(0), order.index(1), 1)
+    before, after = rotating_contacts(order=order)
+    shift = _translation(3, rotation)
+    u = _to_u(np.vstack([before, after]), shift, 0.1, rotation)
+    svm = pss.opt.fit_svm(u, np.repeat([1.0, -1.0], len(before)), sigma=0.3, nu=1000.0)
+    return ContactFrameSVM(svm, shift, 0.1, rotation=rotation)
+
+
+def test_rotating_frame_gradient_slice_casadi_and_store(tmp_path):
+    import casadi as ca
+
+    from pss_opt.learn import store
+
+    F = rotating_svm()
+    before, after = rotating_contacts(seed=1)
+    correct = np.concatenate([F.decision_function(before) > 0, F.decision_function(after) < 0])
+    assert correct.mean() > 0.95  # held out: the disk is one shape in the cause's frame
+    assert F.uses_frame and "rotating" in repr(F)
+    x = after[:20] + 0.01
+    h = 1e-6
+    eye = np.eye(x.shape[1])
+    fd = np.stack([(F.decision_function(x + h * e) - F.decision_function(x - h * e)) / (2 * h)
+                   for e in eye], axis=1)
+    np.testing.assert_allclose(F.gradient(x), fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+    fd_u = np.stack([(F.transform(x + h * e) - F.transform(x - h * e)) / (2 * h) for e in eye],
+                    axis=2)
+    np.testing.assert_allclose(F.jacobian(x), fd_u, atol=1e-7)
+    assert F.gradient(x[0]).shape == (5,) and isinstance(F.decision_function(x[0]), float)
+    # translating the cause with the effect leaves u's rotated block unchanged
+    moved = x + np.hstack([np.zeros((20, 3)), np.full((20, 2), 0.2)]) \
+        + np.hstack([np.full((20, 2), 0.2) @ F.shift.T, np.zeros((20, 2))])
+    np.testing.assert_allclose(F.transform(moved)[:, :2], F.transform(x)[:, :2], atol=1e-12)
+    with pytest.raises(InvalidInputError, match="jacobian"):
+        F.transform_matrix  # noqa: B018
+    level = after[3, 3:]
+    at_level = F.slice(level)
+    xl = np.hstack([x[:, :3], np.broadcast_to(level, (20, 2))])
+    np.testing.assert_allclose(at_level.decision_function(xl), F.decision_function(xl),
+                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(at_level.gradient(xl)[:, :3], F.gradient(xl)[:, :3],
+                               rtol=1e-9, atol=1e-12)
+    symbol = ca.SX.sym("x", 5)
+    f = ca.Function("f", [symbol], [F.casadi_expr(symbol)])
+    g = ca.Function("g", [symbol], [ca.gradient(F.casadi_expr(symbol), symbol)])
+    assert float(f(x[0])) == pytest.approx(F.decision_function(x[0]), rel=1e-9, abs=1e-12)
+    np.testing.assert_allclose(np.ravel(g(x[0])), F.gradient(x[0]), rtol=1e-8, atol=1e-12)
+    path = store.save(F, tmp_path / "f.npz", kind="test.F", version=1)
+    loaded = store.load(path, kind="test.F", version=1)
+    assert loaded.rotation == F.rotation
+    np.testing.assert_array_equal(loaded.decision_function(x), F.decision_function(x))
+    with pytest.raises(InvalidInputError, match="rotation"):
+        ContactFrameSVM(F.svm, F.shift, 0.1, rotation=(0, 0, 1, 1))
+    with pytest.raises(InvalidInputError, match="translation"):
+        ContactFrameSVM(F.svm, np.zeros((3, 2)), 0.1, rotation=F.rotation)
+
+
+@pytest.mark.parametrize(("order", "swap"), [((2, 0, 1), False), ((1, 2, 0), False),
+                                             ((0, 2, 1), True)])
+def test_model_selection_finds_the_rotating_frame(order, swap):
+    """Cross-validation picks angle and origin from the arrays alone, in any column order,
+    where the paper's kernel on x (and the linear contact frame) cannot."""
+    from pss_opt.learn.boundary import _cv, _select
+
+    before, after = rotating_contacts(order=order, swap=swap)
+    X = np.vstack([before, after])
+    scale = float(np.sqrt(np.var(X, axis=0).sum()))
+    frame = np.vstack([np.eye(2)[:, [1, 0] if swap else [0, 1]], np.zeros((1, 2))])[list(order)]
+    shift, weight, sigma, cv, rotation = _select(before, after, 3, frame, scale=scale,
+                                                 nu=1000.0, solver="clarabel", folds=3)
+    angle, x, y = order.index(2), order.index(0), order.index(1)
+    # the origin pairs the effect's coordinates with the cause's; with the effect's
+    # columns swapped the angle's sense flips
+    assert rotation == ((angle, y, x, -1) if swap else (angle, x, y, 1)), (rotation, cv)
+    assert cv > 0.9 and weight == 0.01
+    np.testing.assert_array_equal(shift[[rotation[1], rotation[2]]], np.eye(2))
+    # the paper's kernel on x and the linear contact frame cannot fit it as well
+    paper, _ = _cv(before, after, (np.zeros((3, 2)), 1.0, 1.0, None), scale, 1000.0,
+                   "clarabel", 3)
+    assert paper.mean() < cv - 0.1

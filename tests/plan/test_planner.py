@@ -124,13 +124,13 @@ def test_case2_push_ball_goes_straight(case2):
     assert np.linalg.norm(ball - target) < _task(problem, "push-ball").tolerance
 
 
-def test_case3_stuck_tool_brings_the_ball_to_the_near_target():
+def test_case3_stuck_tool_brings_the_ball_to_the_far_target():
     """With the L stuck to the hand, the grip's own Jacobian (fitted on the last steps)
     brings the tool into contact with the ball, the ball moves toward the target, a lost
     contact is regained at the tool pose of the last contact, and (seed 2) the ball
-    reaches the near target (other seeds: see the README status)."""
+    reaches the far target (other seeds: see the README status)."""
     problem, schema = _learn("case3", seed=2)
-    task = _task(problem, "tool-to-near")
+    task = _task(problem, "tool-to-far")
     world = problem.make_world(seed=2)
     world.reset(theta=task.theta0)
     result = Planner(schema, extrapolate=0.1).execute(world, dict(task.target),
