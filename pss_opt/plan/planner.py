@@ -537,7 +537,9 @@ class Planner:
             x = y[list(b.x_idx)]
             g = b.gradient(x)[:dk]
             norm = float(np.linalg.norm(g))
-            distance = float(b.value(x)) / max(norm, 1e-300)
+            if not (np.isfinite(norm) and norm > 0.0):
+                continue  # F overflows or is flat here, far from its data: no row
+            distance = float(b.value(x)) / norm
             if not abs(distance) < self.horizon + extra:
                 continue  # out of reach of this step, or F is flat here (no data)
             if b.target == next_mode:

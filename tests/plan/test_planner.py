@@ -2,6 +2,7 @@
 
 import ast
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -336,3 +337,32 @@ def test_plan_imports_nothing_from_world_or_problem():
                 f"{path.name} imports {name}"
     # The parser resolves relative imports (else the check would test nothing).
     assert "pss_opt.opt" in _imports(plan / "planner.py", "pss_opt.plan")
+
+
+class _Overflowing:
+    """A boundary whose gradient overflows (F far from its data), else the real one."""
+
+    def __init__(self, boundary, bad):
+        self._b, self._bad = boundary, bad
+
+    def __getattr__(self, name):
+        return getattr(self._b, name)
+
+    def gradient(self, x):
+        g = np.asarray(self._b.gradient(x), dtype=float)
+        return np.full_like(g, self._bad)
+
+
+@pytest.mark.parametrize("bad", [np.inf, np.nan, 0.0])
+def test_a_boundary_with_a_degenerate_gradient_gives_no_row(case1, bad):
+    _, schema = case1
+    planner = Planner(schema)
+    touch = next(b for b in schema.boundaries if (b.source, b.target) == (0, 1))
+    y = schema.log.y[int(np.flatnonzero(schema.modes.mode_of == 1)[0]) - 1]  # next to it
+    rows, used, _ = planner._rows(0, y, 1, y[list(touch.cause_idx)])
+    assert touch in used  # a row of the real boundary here
+    planner.schema = replace(schema, boundaries=tuple(
+        _Overflowing(b, bad) if b is touch else b for b in schema.boundaries))
+    rows, used, into = planner._rows(0, y, 1, y[list(touch.cause_idx)])
+    assert all(u is not touch and not isinstance(u, _Overflowing) for u in used)
+    assert rows is None or np.all(np.isfinite(rows.gradients))
