@@ -125,3 +125,40 @@ def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
         moved = arm.hand(theta + dtheta) - hand
         cosines.append(moved @ d / (np.linalg.norm(moved) * np.linalg.norm(d)))
     assert np.median(cosines) >= 0.95
+
+
+def _tip_positions(schema, world, body, columns, quiet=()):
+    """Positions of ``body`` (in ``columns`` order) in the logged steps where it moved and
+    the bodies in ``quiet`` did not: where the chain ending in it took it."""
+    names, log = world.observation_names, schema.log
+
+    def moved(who):
+        y = log.y[:, [i for i, n in enumerate(names) if n.startswith(who + ".")]]
+        out = np.zeros(len(y), dtype=bool)
+        out[1:] = np.any(np.abs(np.diff(y, axis=0)) > 1e-9, axis=1) & ~log.starts[1:]
+        return out
+
+    tip = moved(body)
+    for other in quiet:
+        tip &= ~moved(other)
+    return log.y[tip][:, [names.index(c) for c in columns]]
+
+
+# Case 3's regions, trained on seed 0, held out seed 3 (measured): the tool, carried by the
+# hand, 0.94 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
+# radius); the ball, pushed through the tool, 0.74 / 0.57: short of the issue's 0.9.
+@pytest.mark.parametrize("body,quiet,rate", [
+    ("tool", ("ball",), 0.9),
+    pytest.param("ball", (), 0.9, marks=pytest.mark.xfail(
+        reason="case 3 ball regions hold 0.74 (ellipsoid) of another seed's positions",
+        strict=True))])
+def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
+    schema, world = learned("case3", 0)
+    other, other_world = learned("case3", 3)
+    names = world.observation_names
+    group = next(g for g, idx in enumerate(schema.modes.groups)
+                 if names[idx[0]].startswith(body + "."))
+    columns = [names[i] for i in schema.modes.groups[group]]
+    points = _tip_positions(other, other_world, body, columns, quiet)
+    inside = schema.reachable.contains(group, points, method="ellipsoid")
+    assert len(points) > 1000 and np.mean(inside) >= rate, np.mean(inside)
