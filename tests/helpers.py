@@ -49,3 +49,19 @@ def move_hand(world, point, *, step: float = 0.004, record=None):
 def coordinate(world, name: str) -> float:
     """One named coordinate of the true observation."""
     return float(world.true_observation()[world.observation_names.index(name)])
+
+
+def tip_positions(log, names, body, columns, quiet=()):
+    """Positions of ``body`` (in ``columns`` order, by ground-truth names) in the logged
+    steps where it moved and the bodies in ``quiet`` did not: where a chain took it."""
+
+    def moved(who):
+        y = log.y[:, [i for i, n in enumerate(names) if n.startswith(who + ".")]]
+        out = np.zeros(len(y), dtype=bool)
+        out[1:] = np.any(np.abs(np.diff(y, axis=0)) > 1e-9, axis=1) & ~log.starts[1:]
+        return out
+
+    tip = moved(body)
+    for other in quiet:
+        tip &= ~moved(other)
+    return log.y[tip][:, [list(names).index(c) for c in columns]]

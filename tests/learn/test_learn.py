@@ -8,6 +8,7 @@ import pytest
 import pss_opt as pss
 from pss_opt.learn import fit_schema
 from pss_opt.learn.log import ExplorationLog
+from tests.helpers import tip_positions
 
 TRUE_CHAINS = {"case1": {("hand",), ("hand", "box"), ("hand", "box", "ball")},
                "case2": {("hand",), ("hand", "ball")},
@@ -127,23 +128,6 @@ def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
     assert np.median(cosines) >= 0.95
 
 
-def _tip_positions(schema, world, body, columns, quiet=()):
-    """Positions of ``body`` (in ``columns`` order) in the logged steps where it moved and
-    the bodies in ``quiet`` did not: where the chain ending in it took it."""
-    names, log = world.observation_names, schema.log
-
-    def moved(who):
-        y = log.y[:, [i for i, n in enumerate(names) if n.startswith(who + ".")]]
-        out = np.zeros(len(y), dtype=bool)
-        out[1:] = np.any(np.abs(np.diff(y, axis=0)) > 1e-9, axis=1) & ~log.starts[1:]
-        return out
-
-    tip = moved(body)
-    for other in quiet:
-        tip &= ~moved(other)
-    return log.y[tip][:, [names.index(c) for c in columns]]
-
-
 # Case 3's regions, trained on seed 0, held out seed 3 (measured): the tool, carried by the
 # hand, 0.94 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
 # radius); the ball, pushed through the tool, 0.74 / 0.57: short of the issue's 0.9.
@@ -159,6 +143,6 @@ def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
     group = next(g for g, idx in enumerate(schema.modes.groups)
                  if names[idx[0]].startswith(body + "."))
     columns = [names[i] for i in schema.modes.groups[group]]
-    points = _tip_positions(other, other_world, body, columns, quiet)
+    points = tip_positions(other.log, other_world.observation_names, body, columns, quiet)
     inside = schema.reachable.contains(group, points, method="ellipsoid")
     assert len(points) > 1000 and np.mean(inside) >= rate, np.mean(inside)

@@ -24,7 +24,7 @@ from pss_opt.learn.log import ExplorationLog
 from pss_opt.learn.modes import ModeStructure, Transition, find_modes
 from pss_opt.learn.reachable import RegionKind, _thin, fit_reachable
 from pss_opt.opt.ellipsoid import Ellipsoid, PaperParams
-from tests.helpers import ik2
+from tests.helpers import ik2, tip_positions
 
 
 @dataclass(frozen=True, eq=False)
@@ -406,10 +406,6 @@ def explore(case: str, seed: int):
     return world, rec.log()
 
 
-def true_columns(world, names):
-    return [world.observation_names.index(n) for n in names]
-
-
 def world_boundaries(world, log, modes):
     """Stand-ins for the learned boundaries of every observed hand → body → body
     transition (they read names, the learner may not): s is the contact angle around the
@@ -477,18 +473,9 @@ def held_out(case: str, body: str, seed: int = 1):
     bodies it pushes did not), from another seed's exploration."""
     world, log = explore(case, seed)
     names = world.observation_names
-
-    def moved(who):
-        y = log.y[:, [i for i, n in enumerate(names) if n.startswith(who + ".")]]
-        out = np.zeros(len(y), dtype=bool)
-        out[1:] = np.any(np.abs(np.diff(y, axis=0)) > 1e-9, axis=1) & ~log.starts[1:]
-        return out
-
-    tip = moved(body)
-    if case == "case1" and body == "box":
-        tip &= ~moved("ball")
     cols = [n for n in names if n.startswith(body + ".")]
-    return cols, log.y[tip][:, true_columns(world, cols)]
+    quiet = ("ball",) if case == "case1" and body == "box" else ()
+    return cols, tip_positions(log, names, body, cols, quiet)
 
 
 def group_of(world, modes, body):
