@@ -395,7 +395,7 @@ class ContactFrameSVM:
         dk, (a, p, q, sense) = self.shift.shape[0], self.rotation
         c, s = ca.cos(x[a]), sense * ca.sin(x[a])
         d0, d1 = x[dk] - x[p], x[dk + 1] - x[q]
-        rest = [x[r] for r in range(dk) if r not in (p, q)] + [x[dk], x[dk + 1]]
+        rest = [x[r] for r in _rest(dk, self.rotation)] + [x[dk], x[dk + 1]]
         return self.svm.casadi_expr(ca.vertcat(c * d0 + s * d1, -s * d0 + c * d1,
                                                *[self.weight * r for r in rest]))
 
@@ -686,6 +686,11 @@ def _contact_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
     return polar_gain(Y, steps, k, l).T
 
 
+def _rest(dk: int, rotation: tuple[int, ...]) -> list[int]:
+    """The cause coordinates a rotating frame does not use as its origin (a among them)."""
+    return [r for r in range(dk) if r not in rotation[1:3]]
+
+
 def _translation(dk: int, rotation: tuple[int, ...]) -> np.ndarray:
     """D (dk, 2) with D[p, 0] = D[q, 1] = 1: moving y^(k)_p,q with y^(ℓ) keeps u."""
     D = np.zeros((dk, 2))
@@ -701,7 +706,7 @@ def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
         a, p, q, sense = rotation
         c, s = np.cos(points[..., a]), sense * np.sin(points[..., a])
         d0, d1 = points[..., dk] - points[..., p], points[..., dk + 1] - points[..., q]
-        rest = [r for r in range(dk) if r not in (p, q)]
+        rest = _rest(dk, rotation)
         return np.concatenate([np.stack([c * d0 + s * d1, -s * d0 + c * d1], axis=-1),
                                weight * points[..., rest], weight * points[..., dk:]], axis=-1)
     return np.concatenate([points[..., :dk] - points[..., dk:] @ shift.T,
@@ -720,7 +725,7 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
     J[:, 1, dk], J[:, 1, dk + 1], J[:, 1, p], J[:, 1, q] = -s, c, s, -c
     J[:, 0, a] += sense * (-s * d0 + c * d1)
     J[:, 1, a] += sense * (-c * d0 - s * d1)
-    rest = [r for r in range(dk) if r not in (p, q)] + [dk, dk + 1]
+    rest = _rest(dk, rotation) + [dk, dk + 1]
     J[:, np.arange(2, d), rest] = weight
     return J
 

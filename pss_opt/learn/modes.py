@@ -228,7 +228,7 @@ def find_modes(Y, starts, *, still_tol: float | np.ndarray | str = "auto",
     absdy, valid = _deltas(Y, starts)
     # Motion in units of the threshold; exact zeros stay still when still_tol = 0.
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(absdy > 0, absdy / tol, 0.0)
+        ratio = _in_units(absdy, tol)
     ratio[~valid] = 0.0
 
     groups, static = _group_variables(Y, starts, ratio, tol, min_count, separation)

@@ -608,7 +608,8 @@ class _Run:
         if max(len(modes.groups[g]) for g in chain) > len(hand):
             grip = self._grip_step(step, tip, next_mode)
             if grip is not None:
-                return self._within_range(*grip)
+                dtheta, jac = grip
+                return self._within_range(dtheta, lambda: jac)
         frame = p._frame(self.mode) if self.mode == plan.target_mode else None
         if frame is not None:
             step = self._push(frame, step, tip)
@@ -621,20 +622,21 @@ class _Run:
         if not np.isfinite(largest):
             return np.zeros_like(self.theta)
         dtheta = dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
-        return self._within_range(dtheta, p.schema.kinematics.jacobian(self.theta))
+        return self._within_range(dtheta, lambda: p.schema.kinematics.jacobian(self.theta))
 
-    def _within_range(self, dtheta: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    def _within_range(self, dtheta: np.ndarray, jacobian) -> np.ndarray:
         """Δθ kept inside the joint range seen in exploration, as close as it allows.
 
         At a joint's end of range the arm does not move that joint, so the Δθ that asks
         for it moves nothing at all (a fully stretched arm stalls); instead the
         bounded least-squares Δθ realises the nearest displacement J Δθ the other joints
-        can give.
+        can give. ``jacobian()`` gives J; it is evaluated only for a step out of range.
         """
         lo, hi = self.p._theta_range
         low, high = np.minimum(lo - self.theta, 0.0), np.maximum(hi - self.theta, 0.0)
         if np.all((dtheta >= low) & (dtheta <= high)):
             return dtheta
+        jac = jacobian()
         bounded = lsq_linear(jac, jac @ dtheta, bounds=(low, high + 1e-15))
         return bounded.x if bounded.success else np.clip(dtheta, low, high)
 
