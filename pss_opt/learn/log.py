@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ExplorationLog"]
+__all__ = ["ExplorationLog", "waypoints"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,6 +42,22 @@ class ExplorationLog:
         """Number of actions taken (samples that are not episode starts)."""
         return int(np.count_nonzero(~self.starts))
 
+    @property
+    def episode_start(self) -> np.ndarray:
+        """(T,) int: index of the first sample of the episode each sample belongs to."""
+        return np.maximum.accumulate(np.where(self.starts, np.arange(len(self)), 0))
+
     def concat(self, other: ExplorationLog) -> ExplorationLog:
         return ExplorationLog(*(np.concatenate([getattr(self, f), getattr(other, f)])
                                 for f in ("theta", "action", "y", "starts", "stage")))
+
+
+def waypoints(path: np.ndarray, spacing: float, approach: int) -> np.ndarray:
+    """A recorded path thinned to points ``spacing`` apart, keeping its last ``approach``
+    samples (the way into a contact is followed closely, the way there loosely)."""
+    kept, last = [], path[0]
+    for point in path[1:-approach]:
+        if np.linalg.norm(point - last) >= spacing:
+            kept.append(point)
+            last = point
+    return np.array(kept + list(path[-approach:]))

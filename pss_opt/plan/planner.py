@@ -47,6 +47,17 @@ Decisions where the paper is silent:
   is not converted by the motion map (Eq. 3.14 averages the pushes it has seen and cannot
   push beyond them: the body slides off the hand) but steered along the learned contact
   frame, as in exploration (:meth:`_Run._push`). Longer chains keep the motion maps.
+- A target mode whose chain holds a body stuck to the hand between hand and tip (more
+  coordinates than the hand; case 3's L) is entered the way exploration entered it: the
+  plan follows the recorded hand path of an observed onset from an episode that started
+  as this one (:mod:`pss_opt.plan.approach`; ``Plan.approach``), the onset whose effect
+  first moved most toward the target. A subgoal z(s†) is a pose of the stuck body seen
+  under some grip, and under this episode's grip it is in general unreachable; the same
+  path gives the same grip and the same contact. In that mode the effect is pushed by
+  contact-frame steering (gain 4, the lever is longer), and a lost contact is pushed on
+  for up to 8 steps before a re-plan (it is regained as the ball rolls along the L).
+  Measured on case 3 (seeds 0–9, both tasks): 1/20 → 9/20; the other 11 are targets
+  outside every learned region (7) or onsets whose pushes never turn toward the target.
 - Margins widen by ε_b for every step in which the commanded tip moved nothing (a learned
   F = 0 that lies inside the body, e.g. over a box top that was never touched), until a
   step moves the tip freely again.
@@ -58,7 +69,7 @@ Decisions where the paper is silent:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -67,6 +78,7 @@ from ..errors import InvalidInputError, SolverError, UnknownNameError, Unreachab
 from ..learn.motion_map import contact_frame
 from ..opt import BoundaryRows, keep_step
 from ..opt._base import as_finite_array
+from .approach import RecordedApproach, recorded_approach
 from .query import Target, resolve_target
 
 __all__ = ["Planner", "Plan", "Result", "Trajectory"]
@@ -77,6 +89,11 @@ _REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
 _ROUTE_POINTS = 41  # samples of a curve followed around a boundary (Run._route)
 _LEVEL_STEP = 0.02  # continuation step of a subgoal between levels, units of y^(ℓ)
 _STEER = 2.0  # g of the push steering (Run._push), > 1 for a straight push
+_STEER_GRIPPED = 4.0  # g of a push through a body stuck to the hand (a longer lever)
+_PATIENCE = 8  # steps a push through a stuck body may lose its contact before a re-plan
+_FOLLOW = (0.06, 0.02)  # hand step along a recorded path: on the way, into the contact
+_WAYPOINT_STEPS = 5  # steps spent at most on one waypoint of a recorded path
+_INTO_CONTACT = 10  # steps along the recorded heading after the path, if no contact yet
 _GRIP_MIN = 4  # steps in a mode before its tip's Jacobian in θ is fitted (Run._grip_step)
 _GRIP_WINDOW = 8  # the latest steps it is fitted to (it varies with θ)
 _GRIP_PROGRESS = 0.3  # below this fraction of the desired step, go into the next boundary
@@ -113,6 +130,10 @@ class Plan:
         ``"chained"``).
     subgoal_indices : tuple of tuple of int
         The indices into **y** of each subgoal's coordinates.
+    approach : RecordedApproach or None
+        For a target mode whose chain holds a body stuck to the hand (more coordinates
+        than the hand): the observed onset whose recorded hand path is followed into it
+        (:mod:`pss_opt.plan.approach`); None: the subgoals are approached directly.
     """
 
     target: Target
@@ -125,6 +146,7 @@ class Plan:
     margin: float
 
     subgoal_indices: tuple[tuple[int, ...], ...] = ()
+    approach: RecordedApproach | None = None
 
     @property
     def transitions(self) -> tuple[tuple[int, int], ...]:
@@ -289,7 +311,18 @@ class Planner:
         y0 = as_finite_array(y0, "y0", ndim=1, shape=(self.schema.observation_dim,))
         target = target if isinstance(target, Target) else resolve_target(
             target, self.schema.modes.groups, self.schema.observation_dim)
-        return self._plan(y0, target)
+        return self._plan_from(y0, target)
+
+    def _plan_from(self, y0: np.ndarray, target: Target) -> Plan:
+        """:meth:`_plan`, with the recorded approach into a target mode through a stuck
+        body when the bodies are where an episode with such an onset started."""
+        plan = self._plan(y0, target)
+        if len(plan.sequence) < 2 or plan.sequence[0] != 0 \
+                or not self._stuck(plan.target_mode):
+            return plan
+        approach = recorded_approach(self.schema.log, self.schema.modes, y0, plan.target_mode,
+                                     plan.target.values, tolerance=self.eps_b)
+        return plan if approach is None else replace(plan, approach=approach)
 
     def _plan(self, y0: np.ndarray, target: Target) -> Plan:
         reachable = self.schema.reachable
@@ -473,7 +506,7 @@ class Planner:
         else:  # observe without moving
             y = np.asarray(world.step(np.zeros(self.schema.n_joints)), dtype=float)
         planned = time.perf_counter()
-        plan = self._plan(y, goal)
+        plan = self._plan_from(y, goal)
         plan_seconds = time.perf_counter() - planned
 
         run = _Run(self, plan, y, np.asarray(world.theta, dtype=float))
@@ -496,17 +529,27 @@ class Planner:
 
     def _frame(self, mode: int) -> np.ndarray | None:
         """The :func:`~pss_opt.learn.motion_map.contact_frame` of ``mode``, cached; None
-        unless the hand pushes the tip directly (chains of two bodies of one dimension:
-        through a third body the normal is not the hand's)."""
+        unless the hand pushes the tip directly or through bodies stuck to it (chains
+        whose tip has the hand's dimension, and nothing between them but stuck bodies:
+        through a pushed third body the normal is not the hand's)."""
         if mode not in self._frames:
             modes = self.schema.modes
             chain = modes.modes[mode]
             hand, tip = modes.groups[chain[0]], modes.groups[chain[-1]]
             frame = None
-            if len(chain) == 2 and len(hand) == len(tip):
+            if len(hand) == len(tip) and (len(chain) == 2 or self._stuck(mode)):
                 frame = contact_frame(self.schema.log, modes, mode)
             self._frames[mode] = frame
         return self._frames[mode]
+
+    def _stuck(self, mode: int) -> bool:
+        """Whether ``mode``'s chain holds, between the hand and the tip, a body with more
+        coordinates than the hand: one stuck to it, whose pose is a function of θ at a grip
+        that varies per episode."""
+        modes = self.schema.modes
+        chain = modes.modes[mode]
+        return max(len(modes.groups[g]) for g in chain[1:-1] or chain[:1]) \
+            > len(modes.groups[chain[0]])
 
     def _detect(self, dy: np.ndarray) -> int | None:
         """The mode whose chain is exactly the set of groups that moved (None: no motion,
@@ -575,6 +618,8 @@ class _Run:
         self.keep_calls = []  # (desired, rows, max_step) of every keep-step QP
         self._routes = {}  # the last route of _route and its key
         self.contacts = {}  # id(boundary) -> (y^(k), y^(ℓ)) of the last step in its target
+        self.waypoint = self.on_waypoint = self.into = 0  # progress along plan.approach
+        self.lost = 0  # steps a push through a stuck body has been out of contact
 
     @property
     def mode(self) -> int:
@@ -582,6 +627,10 @@ class _Run:
 
     def control(self, eps_d: float) -> np.ndarray:
         """Δθ for one control step (5(a)–(c))."""
+        if self.plan.approach is not None and self.mode != self.plan.target_mode:
+            dtheta = self._follow()
+            if dtheta is not None:
+                return dtheta
         p, plan, y = self.p, self.plan, self.y
         modes = p.schema.modes
         chain = modes.modes[self.mode]
@@ -605,24 +654,53 @@ class _Run:
                 + (p.gamma - distance) * into
         step = self._around(desired, rows, used, y[tip], goal, next_mode)
         hand = list(modes.groups[chain[0]])
-        if max(len(modes.groups[g]) for g in chain) > len(hand):
+        frame = p._frame(self.mode) if self.mode == plan.target_mode else None
+        if frame is None and max(len(modes.groups[g]) for g in chain) > len(hand):
             grip = self._grip_step(step, tip, next_mode)
             if grip is not None:
                 dtheta, jac = grip
                 return self._within_range(dtheta, lambda: jac)
-        frame = p._frame(self.mode) if self.mode == plan.target_mode else None
         if frame is not None:
-            step = self._push(frame, step, tip)
+            step = self._push(frame, step, tip,
+                              _STEER_GRIPPED if p._stuck(self.mode) else _STEER)
         else:  # 5(c)-ii: down the chain of motion maps to the hand, then to θ.
             for cause, effect in zip(chain[-2::-1], chain[:0:-1]):
                 step = p.schema.motion_map(cause, effect).displacement(
                     y[list(modes.groups[cause])], y[list(modes.groups[effect])], step)
-        dtheta = p.schema.kinematics.displacement(self.theta, y[hand], step)
+        return self._hand_step(step)
+
+    def _hand_step(self, step: np.ndarray) -> np.ndarray:
+        """Δθ for the hand's displacement ``step`` (learned kinematics, Eq. 3.14), within
+        the largest joint step and the explored joint range."""
+        p = self.p
+        hand = list(p.schema.modes.groups[0])
+        dtheta = p.schema.kinematics.displacement(self.theta, self.y[hand], step)
         largest = float(np.max(np.abs(dtheta)))
         if not np.isfinite(largest):
             return np.zeros_like(self.theta)
         dtheta = dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
         return self._within_range(dtheta, lambda: p.schema.kinematics.jacobian(self.theta))
+
+    def _follow(self) -> np.ndarray | None:
+        """The next step along the plan's recorded hand path (:mod:`.approach`): quickly
+        through its waypoints, slowly along the way into the contact, then along the
+        recorded heading; None once that is done without the contact."""
+        approach, hand = self.plan.approach, list(self.p.schema.modes.groups[0])
+        fast, slow = _FOLLOW
+        points = approach.waypoints
+        while self.waypoint < len(points):
+            error = points[self.waypoint] - self.y[hand]
+            distance = float(np.linalg.norm(error))
+            if distance < 0.5 * slow or self.on_waypoint >= _WAYPOINT_STEPS:
+                self.waypoint, self.on_waypoint = self.waypoint + 1, 0
+                continue
+            self.on_waypoint += 1
+            speed = slow if self.waypoint >= len(points) - approach.close else fast
+            return self._hand_step(error * min(1.0, speed / distance))
+        if self.into < _INTO_CONTACT:
+            self.into += 1
+            return self._hand_step(slow * approach.heading)
+        return None
 
     def _within_range(self, dtheta: np.ndarray, jacobian) -> np.ndarray:
         """Δθ kept inside the joint range seen in exploration, as close as it allows.
@@ -694,7 +772,8 @@ class _Run:
             return None
         return dtheta * min(1.0, self.p._joint_step / largest), jac
 
-    def _push(self, frame: np.ndarray, step: np.ndarray, tip: list[int]) -> np.ndarray:
+    def _push(self, frame: np.ndarray, step: np.ndarray, tip: list[int],
+              gain: float = _STEER) -> np.ndarray:
         """The hand's step that pushes the tip along ``step``, steered by its last motion.
 
         The hand moves along Qᵀ v, Q the orthogonal factor of the least-squares gain
@@ -714,7 +793,7 @@ class _Run:
             norm = float(np.linalg.norm(moved))
             if norm > 0.0:
                 m = moved / norm
-        v = d + _STEER * (m - d)
+        v = d + gain * (m - d)
         return length * (frame.T @ v) / max(float(np.linalg.norm(v)), 1e-300)
 
     def _around(self, desired, rows, used, position, goal, next_mode) -> np.ndarray:
@@ -833,6 +912,15 @@ class _Run:
         self.thetas.append(theta)
         self.ys.append(y)
         self.mode_log.append(-1 if detected is None else detected)
+        if self.mode == self.plan.target_mode and self.p._stuck(self.mode) \
+                and self.p._frame(self.mode) is not None:
+            # A push through a stuck body loses and regains its contact as the body rolls
+            # along the tool; it keeps pushing for a while (as exploration does, 4.1).
+            self.lost = 0 if detected == self.mode else self.lost + 1
+            if detected is not None and detected != self.mode:
+                self.visited.append(detected)
+            if self.lost <= _PATIENCE:
+                return
         if detected is None or detected == self.mode:
             return
         self.visited.append(detected)
@@ -848,8 +936,9 @@ class _Run:
     def _replan(self, detected: int) -> None:
         """A contact was lost, or an unplanned mode entered: plan again from here."""
         self.replans += 1
+        self.lost = 0
         try:
-            self.plan = self.p._plan(self.y, self.plan.target)
+            self.plan = self.p._plan_from(self.y, self.plan.target)
         except UnreachableTargetError:
             pass  # from here the regions say no: keep the old plan
         modes = self.p.schema.modes.modes

@@ -125,22 +125,32 @@ def test_case2_push_ball_goes_straight(case2):
     assert np.linalg.norm(ball - target) < _task(problem, "push-ball").tolerance
 
 
-def test_case3_stuck_tool_brings_the_ball_to_the_far_target():
-    """With the L stuck to the hand, the grip's own Jacobian (fitted on the last steps)
-    brings the tool into contact with the ball, the ball moves toward the target, a lost
-    contact is regained at the tool pose of the last contact, and (seed 2) the ball
-    reaches the far target (other seeds: see the README status)."""
-    problem, schema = _learn("case3", seed=2)
-    task = _task(problem, "tool-to-far")
+@pytest.fixture(scope="module")
+def case3():
+    return _learn("case3", seed=2)
+
+
+@pytest.mark.parametrize("name", ["tool-to-near", "tool-to-far"])
+def test_case3_stuck_tool_brings_the_ball_to_both_targets(case3, name):
+    """With the L stuck to the hand the plan follows the recorded hand path of an observed
+    onset of hand → L → ball (the grip and the contact it was learned at), then pushes
+    the ball through the L by contact-frame steering: both targets are reached (seed 2;
+    other seeds: see the README status)."""
+    problem, schema = case3
+    task = _task(problem, name)
     world = problem.make_world(seed=2)
-    world.reset(theta=task.theta0)
     result = Planner(schema, extrapolate=0.1).execute(world, dict(task.target),
                                                       theta0=task.theta0,
                                                       tolerance=task.tolerance, max_steps=600)
+    approach = result.plan.approach
+    assert approach is not None and approach.cosine > 0.5
     chains = [len(schema.modes.modes[m]) for m in result.modes]
-    assert max(chains) == 3
-    assert chains.count(3) >= 2  # the contact with the ball was lost and regained
+    assert chains[:3] == [1, 2, 3]  # hand, hand → L, hand → L → ball
     assert result.success and result.final_error < task.tolerance
+    # the recorded path starts where this episode starts: the first waypoint is near it
+    hand = list(schema.modes.groups[0])
+    start = result.trajectory.y[0, hand]
+    assert np.linalg.norm(schema.log.y[approach.start, hand] - start) < 1e-9
 
 
 def test_contact_frame_is_the_frame_change(case1, case2):

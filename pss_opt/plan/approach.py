@@ -1,0 +1,111 @@
+"""Reaching a contact the way exploration reached it: an observed onset and its hand path.
+
+A body stuck to the hand at a grip that differs per episode (case 3's L) has more
+coordinates than the hand, so its poses under one grip form a manifold of the arm's
+dimension, and a subgoal z_ij(s†) on the boundary into the next mode (a pose seen under
+another grip) is in general not on it. What the robot does know is how it once got there:
+every observed onset of the mode in the exploration log comes with the hand path that led
+to it from an episode start. Where the bodies are now as they were at that start, following
+the same hand path reproduces the same grip and the same contact (the world is the one the
+log was recorded in), which is how exploration itself aims at a boundary (section 4,
+procedure 5: "the robot first aims the first subgoal … and then the second subgoal").
+
+Everything here sees arrays only: the log's θ, Δθ and **y** and the learned modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..learn.log import waypoints
+
+__all__ = ["RecordedApproach", "recorded_approach"]
+
+_SPACING = 0.2  # distance between the thinned waypoints of a recorded hand path
+_CLOSE = 4  # last samples of the path kept as waypoints (the way into the contact)
+_FIRST_MOVE = 3  # steps after an onset over which the tip's first motion is measured
+
+
+@dataclass(frozen=True, eq=False)
+class RecordedApproach:
+    """An observed onset of a mode and the hand path that led to it.
+
+    Attributes
+    ----------
+    onset : int
+        Sample of the exploration log that is the first one in the mode.
+    start : int
+        First sample of that episode.
+    waypoints : ndarray (n, dim hand)
+        The recorded hand path from ``start`` to ``onset``, thinned; the last
+        ``close`` of them are approached slowly.
+    close : int
+        How many of the last waypoints are the way into the contact.
+    heading : ndarray (dim hand,)
+        Unit direction of the hand's last recorded step into the contact.
+    cosine : float
+        Cosine between the tip's first motion after the onset and the direction to the
+        target (why this onset was chosen).
+    """
+
+    onset: int
+    start: int
+    waypoints: np.ndarray
+    close: int
+    heading: np.ndarray
+    cosine: float
+
+
+def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, *,
+                      tolerance: float) -> RecordedApproach | None:
+    """The observed onset of ``mode`` to follow from ``y`` toward ``target``.
+
+    Candidates are the onsets of ``mode`` (transitions into it from a shorter chain) of
+    episodes that started with every body but the hand within ``tolerance`` of where it
+    is now, whose tip was still there just before the contact. Among them the one whose
+    tip first moved most toward ``target`` (a contact that pushes the body the way it has
+    to go) is chosen; None without a candidate.
+
+    Parameters
+    ----------
+    log : ExplorationLog
+    modes : ModeStructure
+    y : (L_o,) the observation now.
+    mode : the mode to enter (its chain's tip is the body to move).
+    target : (dim tip,) where the tip is to go, in its group's index order.
+    tolerance : distance within which a body counts as where it was.
+    """
+    chain = modes.modes[mode]
+    hand, tip = list(modes.groups[chain[0]]), list(modes.groups[chain[-1]])
+    others = np.setdiff1d(np.arange(len(y)), hand)
+    onsets = np.array([tr.t for tr in modes.transitions
+                       if tr.target == mode and len(modes.modes[tr.source]) < len(chain)],
+                      dtype=int)
+    if not len(onsets):
+        return None
+    start_of = log.episode_start
+    starts = start_of[onsets]
+    Y = log.y
+    like = (np.linalg.norm(Y[starts][:, others] - y[others], axis=1) <= tolerance) \
+        & (np.linalg.norm(Y[onsets - 1][:, tip] - y[tip], axis=1) <= tolerance)
+    onsets, starts = onsets[like], starts[like]
+    if not len(onsets):
+        return None
+    # the tip's first motion, within the onset's episode
+    end = np.minimum(onsets + _FIRST_MOVE - 1, len(Y) - 1)
+    end = np.where(start_of[end] == starts, end, onsets)
+    move = Y[end][:, tip] - Y[onsets - 1][:, tip]
+    way = np.asarray(target, float) - y[tip]
+    cosine = (move @ way) / np.maximum(np.linalg.norm(move, axis=1)
+                                       * max(float(np.linalg.norm(way)), 1e-300), 1e-300)
+    k = int(np.argmax(cosine))
+    onset, start = int(onsets[k]), int(starts[k])
+    path = Y[start:onset + 1][:, hand]
+    close = min(_CLOSE, len(path) - 1)
+    heading = path[-1] - path[-2] if len(path) > 1 else np.zeros(len(hand))
+    norm = float(np.linalg.norm(heading))
+    heading = heading / norm if norm > 0 else heading
+    return RecordedApproach(onset, start, waypoints(path, _SPACING, max(close, 1)),
+                            max(close, 1), heading, float(cosine[k]))
