@@ -5,7 +5,9 @@
 >>> result.success, result.final_error, result.modes  # doctest: +SKIP
 """
 
+from .approach import RecordedApproach
 from .planner import Plan, Planner, Result, Trajectory
 from .query import Target, resolve_target
 
-__all__ = ["Planner", "Plan", "Result", "Trajectory", "Target", "resolve_target"]
+__all__ = ["Planner", "Plan", "Result", "Trajectory", "Target", "resolve_target",
+           "RecordedApproach"]

@@ -9,6 +9,10 @@ to it from an episode start. Where the bodies are now as they were at that start
 the same hand path reproduces the same grip and the same contact (the world is the one the
 log was recorded in), which is how exploration itself aims at a boundary (section 4,
 procedure 5: "the robot first aims the first subgoal … and then the second subgoal").
+Where the arm is also where it was (same θ), the recorded Δθ themselves are replayed, for
+as long as every observation stays within the tolerance of the record: the hand's path
+followed by the learned kinematics (Eq. 3.14) is a few millimetres off the record, and the
+grip the tool pivots to on first contact depends on exactly where the hand meets it.
 
 Everything here sees arrays only: the log's θ, Δθ and **y** and the learned modes.
 """
@@ -25,7 +29,11 @@ __all__ = ["RecordedApproach", "recorded_approach"]
 
 _SPACING = 0.2  # distance between the thinned waypoints of a recorded hand path
 _CLOSE = 4  # last samples of the path kept as waypoints (the way into the contact)
-_FIRST_MOVE = 3  # steps after an onset over which the tip's first motion is measured
+# Steps over which the tip's first motion at an onset is measured: the onset step alone,
+# the last one a replay reproduces (later ones were exploration's own pushes; measured on
+# case 3 seeds 0-9: 3 steps choose an onset whose replayed contact pushes seed 0's ball
+# the wrong way, 0/2 tasks instead of 2/2).
+_FIRST_MOVE = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,8 +54,14 @@ class RecordedApproach:
     heading : ndarray (dim hand,)
         Unit direction of the hand's last recorded step into the contact.
     cosine : float
-        Cosine between the tip's first motion after the onset and the direction to the
+        Cosine between the tip's motion in the onset step and the direction to the
         target (why this onset was chosen).
+    theta : ndarray (N,)
+        θ at the episode's start.
+    actions : ndarray (n_steps, N)
+        The recorded Δθ from ``start`` to ``onset``.
+    states : ndarray (n_steps + 1, L_o)
+        The recorded **y** from ``start`` to ``onset``: a replay checks against them.
     """
 
     onset: int
@@ -56,6 +70,9 @@ class RecordedApproach:
     close: int
     heading: np.ndarray
     cosine: float
+    theta: np.ndarray
+    actions: np.ndarray
+    states: np.ndarray
 
 
 def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, *,
@@ -65,8 +82,8 @@ def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, 
     Candidates are the onsets of ``mode`` (transitions into it from a shorter chain) of
     episodes that started with every body but the hand within ``tolerance`` of where it
     is now, whose tip was still there just before the contact. Among them the one whose
-    tip first moved most toward ``target`` (a contact that pushes the body the way it has
-    to go) is chosen; None without a candidate.
+    first step in contact moved the tip most toward ``target`` (a contact whose normal
+    points the way the body has to go) is chosen; None without a candidate.
 
     Parameters
     ----------
@@ -108,4 +125,5 @@ def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, 
     norm = float(np.linalg.norm(heading))
     heading = heading / norm if norm > 0 else heading
     return RecordedApproach(onset, start, waypoints(path, _SPACING, max(close, 1)),
-                            max(close, 1), heading, float(cosine[k]))
+                            max(close, 1), heading, float(cosine[k]), log.theta[start],
+                            log.action[start + 1:onset + 1], Y[start:onset + 1])

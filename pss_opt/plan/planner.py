@@ -49,9 +49,10 @@ Decisions where the paper is silent:
   frame, as in exploration (:meth:`_Run._push`). Longer chains keep the motion maps.
 - A target mode whose chain holds a body stuck to the hand between hand and tip (more
   coordinates than the hand; case 3's L) is entered the way exploration entered it: the
-  plan follows the recorded hand path of an observed onset from an episode that started
-  as this one (:mod:`pss_opt.plan.approach`; ``Plan.approach``), the onset whose effect
-  first moved most toward the target. A subgoal z(s†) is a pose of the stuck body seen
+  plan replays the recorded Δθ of an observed onset from an episode that started as this
+  one (or, from another arm pose or once off the record, follows its recorded hand path
+  with the learned kinematics; :mod:`pss_opt.plan.approach`, ``Plan.approach``), the
+  onset whose first step in contact moved the effect most toward the target. A subgoal z(s†) is a pose of the stuck body seen
   under some grip, and under this episode's grip it is in general unreachable; the same
   path gives the same grip and the same contact. In that mode the effect is pushed by
   contact-frame steering (gain 4, the lever is longer), and a lost contact is pushed on
@@ -619,6 +620,7 @@ class _Run:
         self._routes = {}  # the last route of _route and its key
         self.contacts = {}  # id(boundary) -> (y^(k), y^(ℓ)) of the last step in its target
         self.waypoint = self.on_waypoint = self.into = 0  # progress along plan.approach
+        self.replayed = self._replayable(plan.approach, theta, y)  # Δθ replayed so far
         self.lost = 0  # steps a push through a stuck body has been out of contact
 
     @property
@@ -681,6 +683,14 @@ class _Run:
         dtheta = dtheta * min(1.0, p._joint_step / max(largest, 1e-300))
         return self._within_range(dtheta, lambda: p.schema.kinematics.jacobian(self.theta))
 
+    def _replayable(self, approach: RecordedApproach | None, theta: np.ndarray,
+                    y: np.ndarray) -> int | None:
+        """0 when the recorded Δθ of ``approach`` can be replayed from here (θ as recorded,
+        every observation within ε_b of the record), else None (:mod:`.approach`)."""
+        if approach is None or not np.allclose(theta, approach.theta, rtol=0.0, atol=1e-9):
+            return None
+        return 0 if np.max(np.abs(y - approach.states[0])) <= self.p.eps_b else None
+
     def _follow(self) -> np.ndarray | None:
         """The next step along the plan's recorded hand path (:mod:`.approach`): quickly
         through its waypoints, slowly along the way into the contact, then along the
@@ -688,6 +698,11 @@ class _Run:
         approach, hand = self.plan.approach, list(self.p.schema.modes.groups[0])
         fast, slow = _FOLLOW
         points = approach.waypoints
+        if self.replayed is not None:
+            if self.replayed < len(approach.actions):
+                self.replayed += 1
+                return np.array(approach.actions[self.replayed - 1], dtype=float)
+            self.replayed, self.waypoint = None, len(points)  # replayed: on into the contact
         while self.waypoint < len(points):
             error = points[self.waypoint] - self.y[hand]
             distance = float(np.linalg.norm(error))
@@ -911,6 +926,13 @@ class _Run:
         self.theta, self.y = theta, y
         self.thetas.append(theta)
         self.ys.append(y)
+        if self.replayed is not None and self.replayed == len(self.ys) - 1 \
+                and np.max(np.abs(y - self.plan.approach.states[self.replayed])) > self.p.eps_b:
+            # off the record: follow the recorded hand path on from its nearest waypoint
+            hand = list(self.p.schema.modes.groups[0])
+            self.waypoint = int(np.argmin(np.linalg.norm(
+                self.plan.approach.waypoints - y[hand], axis=1)))
+            self.replayed = None
         self.mode_log.append(-1 if detected is None else detected)
         if self.mode == self.plan.target_mode and self.p._stuck(self.mode) \
                 and self.p._frame(self.mode) is not None:
@@ -936,7 +958,7 @@ class _Run:
     def _replan(self, detected: int) -> None:
         """A contact was lost, or an unplanned mode entered: plan again from here."""
         self.replans += 1
-        self.lost = 0
+        self.lost, self.replayed = 0, None
         try:
             self.plan = self.p._plan_from(self.y, self.plan.target)
         except UnreachableTargetError:

@@ -132,7 +132,7 @@ def case3():
 
 @pytest.mark.parametrize("name", ["tool-to-near", "tool-to-far"])
 def test_case3_stuck_tool_brings_the_ball_to_both_targets(case3, name):
-    """With the L stuck to the hand the plan follows the recorded hand path of an observed
+    """With the L stuck to the hand the plan replays the recorded approach to an observed
     onset of hand → L → ball (the grip and the contact it was learned at), then pushes
     the ball through the L by contact-frame steering: both targets are reached (seed 2;
     other seeds: see the README status)."""
@@ -147,10 +147,30 @@ def test_case3_stuck_tool_brings_the_ball_to_both_targets(case3, name):
     chains = [len(schema.modes.modes[m]) for m in result.modes]
     assert chains[:3] == [1, 2, 3]  # hand, hand → L, hand → L → ball
     assert result.success and result.final_error < task.tolerance
-    # the recorded path starts where this episode starts: the first waypoint is near it
-    hand = list(schema.modes.groups[0])
-    start = result.trajectory.y[0, hand]
-    assert np.linalg.norm(schema.log.y[approach.start, hand] - start) < 1e-9
+    # The arm starts as the recorded episode did, so its Δθ are replayed: the run
+    # reproduces the record up to the onset, where the ball first moved.
+    n = len(approach.states)
+    np.testing.assert_allclose(result.trajectory.y[:n], approach.states, atol=1e-9)
+    np.testing.assert_allclose(result.trajectory.y[:n], schema.log.y[approach.start:
+                                                                      approach.onset + 1])
+
+
+def test_case3_from_another_arm_pose_follows_the_recorded_hand_path(case3):
+    """Started 0.03 rad away from every recorded θ, nothing can be replayed: the recorded
+    hand path is followed with the learned kinematics instead, into the same contact."""
+    problem, schema = case3
+    task = _task(problem, "tool-to-near")
+    world = problem.make_world(seed=2)
+    world.reset()
+    theta0 = np.asarray(world.theta) + 0.03
+    result = Planner(schema, extrapolate=0.1).execute(world, dict(task.target), theta0=theta0,
+                                                      tolerance=task.tolerance, max_steps=600)
+    approach = result.plan.approach
+    assert approach is not None
+    assert not np.allclose(result.trajectory.theta[1], approach.theta + approach.actions[0])
+    chains = [len(schema.modes.modes[m]) for m in result.modes]
+    assert chains[:3] == [1, 2, 3]
+    assert result.success and result.final_error < task.tolerance
 
 
 def test_contact_frame_is_the_frame_change(case1, case2):
