@@ -30,12 +30,25 @@ Decisions where the paper is silent:
   so a curve fitted at another level still gives a point of the boundary where the body
   is now. Going around the boundary into the next mode follows the planned level's curve
   carried the same way (the current level's curve may cover only part of the body).
+  Past the route's end, while the kept step makes little progress toward a subgoal
+  beyond it, the tip goes on along the level set of F through it, in the route's
+  direction at its end (:meth:`_Run._beyond`): the boundary continues past the contacts
+  its curve was traced through.
 - A contact that was just lost is regained where it was: while the effect body is still
   where the last step in contact left it, the subgoal is the tip's configuration at that
   step (an observed point of the boundary at exactly this level), unless that step moved
   the body away from its target.
   A boundary without curves (too few events per level) gets its subgoal the same way, from
   the median contact configuration of its events.
+- Where the logged pushes from near the planned subgoal (within ε_p, carried along the
+  contact frame to the body's place now) took the target body away from its target, the
+  subgoal is the carried logged contact nearest to it among those that pushed the body
+  within 45° of the direction to its target (:meth:`_Run._pushing_contact`; logged
+  steps in the boundary's target mode that were in contact before the step). Case 1
+  seed 3: the one level's curve covers the box's left face only (4 of the 47 contacts
+  are on the right face, at other box places), s† is its top-left end, and pushes from
+  there move the box away from x = 0.5; now the hand goes to a logged right-face
+  contact (past the route's end, see above) and pushes the box there (68 steps).
 - Close to its subgoal the tip keeps moving into the boundary (along −∇_k F): the subgoal
   lies on the learned F = 0, and the contact may begin a little further in.
 - A target body without any learned reachable region (its transitions had no curve levels,
@@ -47,21 +60,37 @@ Decisions where the paper is silent:
   is not converted by the motion map (Eq. 3.14 averages the pushes it has seen and cannot
   push beyond them: the body slides off the hand) but steered along the learned contact
   frame, as in exploration (:meth:`_Run._push`). Longer chains keep the motion maps.
+  The steering gain is g = 3 (``_STEER``): with g = 2 the ball of case 2 seed 3 drifts
+  10 cm off the line, is pushed past the target and lost (final error 1.1); g = 3, 4
+  and 6 all reach the target on seeds 0–9 (10/10 each, against 9/10 with g = 2).
+- A tip within 1.25 γ of its subgoal that is already past the learned F = 0 of the next
+  boundary without contact goes on into it along −∇_k F, by γ per step and without that
+  boundary's row, while it stays past F = 0 and within ``_REACH`` of the subgoal
+  (:meth:`_Run._deeper`). The learned F = 0 may lie off the body (case 1 seed 7: fitted
+  at boxes 0.68–1.07 with the paper's kernel, it lies 15 cm right of the box at 0.648),
+  and 5(c)'s go-in step (γ − ‖goal − tip‖) ∇ shrinks to nothing at ‖goal − tip‖ = γ,
+  where the tip stalled for good; now the contact is reached 13 cm further in (61 steps).
 - A target mode whose chain holds a body stuck to the hand between hand and tip (more
   coordinates than the hand; case 3's L) is entered the way exploration entered it: the
   plan replays the recorded Δθ of an observed onset from an episode that started as this
   one (or, from another arm pose or once off the record, follows its recorded hand path
   with the learned kinematics; :mod:`pss_opt.plan.approach`, ``Plan.approach``), the
-  onset whose first step in contact moved the effect most toward the target. A subgoal z(s†) is a pose of the stuck body seen
-  under some grip, and under this episode's grip it is in general unreachable; the same
-  path gives the same grip and the same contact. In that mode the effect is pushed by
-  contact-frame steering (gain 4, the lever is longer), and a lost contact is pushed on
-  for up to 8 steps before a re-plan (it is regained as the ball rolls along the L).
-  Measured on case 3 (seeds 0–9, both tasks): 1/20 → 9/20; the other 11 are targets
-  outside every learned region (7) or onsets whose pushes never turn toward the target.
+  onset whose first step in contact moved the effect most toward the target. A subgoal
+  z(s†) is a pose of the stuck body seen under some grip, and under this episode's grip it
+  is in general unreachable; the same path gives the same grip and the same contact. In
+  that mode the effect is pushed by contact-frame steering (gain 4, the lever is longer),
+  and a lost contact is pushed on for up to 8 steps before a re-plan (it is regained as
+  the ball rolls along the L). Measured on case 3 (seeds 0–9, both tasks): 1/20 → 9/20;
+  the other 11 are targets outside every learned region (9) or onsets whose pushes never
+  turn toward the target (seed 5).
 - Margins widen by ε_b for every step in which the commanded tip moved nothing (a learned
   F = 0 that lies inside the body, e.g. over a box top that was never touched), until a
-  step moves the tip freely again.
+  step moves the tip freely again. The step after one that moved nothing slides along
+  the level set of the next boundary's F through the tip, the way the planned route runs
+  to the subgoal (the route's direction minus its part along ∇_k F,
+  :meth:`_Run._slide`): the blocked straight line is left. Case 1 seed 2 pressed the box
+  top (its F = 0 4.5–9 cm inside the top, never touched) for 600 steps; now it slides
+  over it and reaches the right face (101 steps).
 - When the keep-step QP is infeasible (already inside a margin), the step retries with
   zero margins, then moves straight back out along the violated rows' gradients; each
   counts as a fallback.
@@ -89,7 +118,9 @@ _MAX_STALLS = 10  # margins widen by ε_b per step that moved nothing, up to thi
 _REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
 _ROUTE_POINTS = 41  # samples of a curve followed around a boundary (Run._route)
 _LEVEL_STEP = 0.02  # continuation step of a subgoal between levels, units of y^(ℓ)
-_STEER = 2.0  # g of the push steering (Run._push), > 1 for a straight push
+_DEEPER = 1.25  # within this many γ of its subgoal a tip past F = 0 goes on in (Run._deeper)
+_SLIDE_TURNS = 4  # a slide turns out from F's level set by 90°/this per stalled step
+_STEER = 3.0  # g of the push steering (Run._push), > 1 for a straight push
 _STEER_GRIPPED = 4.0  # g of a push through a body stuck to the hand (a longer lever)
 _PATIENCE = 8  # steps a push through a stuck body may lose its contact before a re-plan
 _FOLLOW = (0.06, 0.02)  # hand step along a recorded path: on the way, into the contact
@@ -622,6 +653,7 @@ class _Run:
         self.waypoint = self.on_waypoint = self.into = 0  # progress along plan.approach
         self.replayed = self._replayable(plan.approach, theta, y)  # Δθ replayed so far
         self.lost = 0  # steps a push through a stuck body has been out of contact
+        self._deep = None  # (plan, stage) while Run._deeper goes on into a boundary
 
     @property
     def mode(self) -> int:
@@ -738,14 +770,54 @@ class _Run:
         still where that contact left it (a contact just lost is regained there)."""
         seen = self.contacts.get(id(boundary))
         if seen is None:
-            return None
+            return self._pushing_contact(boundary)
         y_k, y_l, moved = seen
         if np.linalg.norm(self.y[list(boundary.effect_idx)] - y_l) > self.p.eps_b:
-            return None
+            return self._pushing_contact(boundary)
         target = self.plan.target
         if target.group == boundary.effect and float(moved @ (target.values - y_l)) <= 0.0:
-            return None  # that contact was taking the body away from its target
+            return self._pushing_contact(boundary)  # that contact took the body away
         return y_k
+
+    def _pushing_contact(self, boundary) -> np.ndarray | None:
+        """A logged contact that pushed the target body toward its target, carried to where
+        the body is now, when the logged pushes from near the planned subgoal took it away
+        (None otherwise: the planned subgoal stands).
+
+        The steps of the exploration log in ``boundary``'s target mode give, per step, the
+        cause's configuration y^(k)(t − 1) in contact, carried along the contact frame D
+        to the current y^(ℓ), and the effect's displacement Δy^(ℓ)(t). A curve that covers
+        only part of the body (case 1 seed 3: the box's left face) may hold s† at an end
+        whose pushes go the wrong way; the subgoal is then the carried contact nearest to
+        it among those whose push was within 45° of the direction to the target.
+        """
+        p, target = self.p, self.plan.target
+        shift = getattr(boundary.svm, "shift", None)
+        if target.group != boundary.effect or shift is None or not np.any(shift):
+            return None
+        y_l = self.y[list(boundary.effect_idx)]
+        toward = target.values - y_l
+        if not float(np.linalg.norm(toward)) > 0.0:
+            return None
+        log, mode_of = p.schema.log, np.asarray(p.schema.modes.mode_of)
+        t = np.flatnonzero((mode_of == boundary.target) & ~np.asarray(log.starts))
+        t = t[(t > 0) & (mode_of[t - 1] == boundary.target)]  # in contact before the step
+        if not len(t):
+            return None
+        y = np.asarray(log.y, float)
+        cause, effect = list(boundary.cause_idx), list(boundary.effect_idx)
+        carried = y[t - 1][:, cause] + (y_l - y[t - 1][:, effect]) @ np.asarray(shift).T
+        moved = y[t][:, effect] - y[t - 1][:, effect]
+        along = moved @ toward / np.maximum(np.linalg.norm(moved, axis=1), 1e-300) \
+            / float(np.linalg.norm(toward))
+        subgoal = p._subgoal(boundary, self.plan.s[self.stage], self.y,
+                             self.plan.levels[self.stage])
+        near = np.linalg.norm(carried - subgoal, axis=1) < p.eps_p
+        good = along > np.sqrt(0.5)
+        if not good.any() or (near.any() and float(np.mean(along[near])) > 0.0):
+            return None
+        found = carried[good]
+        return found[int(np.argmin(np.linalg.norm(found - subgoal, axis=1)))]
 
     def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
                    ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -821,6 +893,18 @@ class _Run:
         again.
         """
         p = self.p
+        deeper = self._deeper(next_mode, position, goal)
+        if deeper is not None:  # kept off every boundary but the one it goes into
+            self.follow = None
+            if rows is not None:
+                keep = np.array([used[k].target != next_mode for k in rows.index], bool)
+                rows = BoundaryRows(rows.values[keep], rows.gradients[keep],
+                                    rows.margins[keep], rows.index[keep])
+            return self._keep(deeper, rows)[0]
+        slide = self._slide(next_mode, position, goal)
+        if slide is not None:
+            self.follow = None
+            return self._keep(slide, rows)[0]
         step, active = self._keep(desired, rows)
         if not active.any():
             self.follow = None
@@ -851,6 +935,67 @@ class _Run:
             return step
         return self._keep(p.gamma * tangent / norm, rows)[0]
 
+    def _deeper(self, next_mode, position, goal) -> np.ndarray | None:
+        """γ along −∇_k F of the boundary into ``next_mode`` while the tip is past the
+        learned F = 0 without contact, from within ``_DEEPER`` γ of its subgoal on
+        (then up to ``_REACH`` from it); None otherwise, and after a step that moved
+        nothing (pressing a corner of the body into the floor, case 1 seed 13).
+
+        The learned F = 0 may lie off the body (fitted at other levels): the contact is
+        further in, and the go-in step of 5(c) shrinks to nothing at ‖goal − tip‖ = γ.
+        """
+        key = (id(self.plan), self.stage)
+        latched, self._deep = self._deep == key, None
+        if next_mode is None or self.mode_log[-1] == -1:
+            return None  # nothing moved: something unlearned blocks the way in
+        p = self.p
+        distance = float(np.linalg.norm(goal - position))
+        if distance > (_REACH if latched else _DEEPER * p.gamma):
+            return None
+        b = p._boundary(self.mode, next_mode)
+        x = self.y[list(b.x_idx)]
+        g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
+        norm = float(np.linalg.norm(g))
+        if not (np.isfinite(norm) and norm > 0.0) or float(b.value(x)) >= 0.0:
+            return None
+        self._deep = key
+        return -p.gamma * g / norm
+
+    def _slide(self, next_mode, position, goal) -> np.ndarray | None:
+        """After a step that moved nothing, γ along the level set of F through the tip,
+        the way the planned route runs to the subgoal, turned out of it toward +∇_k F by
+        90°/``_SLIDE_TURNS`` per stalled step (None otherwise).
+
+        Something unlearned blocks the way (a learned F = 0 inside the body, e.g. over a
+        box top that was never touched, so that nothing moves): the route's direction
+        with its component along ∇_k F removed keeps the tip's distance to the learned
+        boundary and leaves the blocked straight line; where that is blocked too, the
+        turn outward leaves the body.
+        """
+        if next_mode is None or len(self.ys) < 2 or self.mode_log[-1] != -1:
+            return None
+        b = self.p._boundary(self.mode, next_mode)
+        if not len(b.curves):
+            return None
+        route = self._route(b)
+        i_now = int(np.argmin(np.linalg.norm(route - position, axis=1)))
+        i_goal = int(np.argmin(np.linalg.norm(route - goal, axis=1)))
+        if i_now == i_goal:
+            return None
+        ahead = route[i_now + int(np.sign(i_goal - i_now))] - route[i_now]
+        x = self.y[list(b.x_idx)]
+        g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
+        norm = float(np.linalg.norm(g))
+        if not (np.isfinite(norm) and norm > 0.0):
+            return None
+        n = g / norm
+        tangent = ahead - float(ahead @ n) * n
+        length = float(np.linalg.norm(tangent))
+        if length == 0.0:
+            return None
+        angle = min(self.stalls, _SLIDE_TURNS) * np.pi / (2 * _SLIDE_TURNS)
+        return self.p.gamma * (np.cos(angle) * tangent / length + np.sin(angle) * n)
+
     def _along_route(self, b, rows, step, position, goal) -> np.ndarray:
         """Toward the subgoal along the curve of the planned level, carried to the
         current level (:meth:`Planner._transport`): where the bodies are now, the curve
@@ -859,6 +1004,9 @@ class _Run:
         i_now = int(np.argmin(np.linalg.norm(route - position, axis=1)))
         i_goal = int(np.argmin(np.linalg.norm(route - goal, axis=1)))
         if i_now == i_goal:
+            beyond = self._beyond(b, rows, route, i_goal, step, position, goal)
+            if beyond is not None:
+                return beyond
             self.follow, self.stalls = None, 0
             return step
         k = i_now + int(np.sign(i_goal - i_now)) * min(2, abs(i_goal - i_now))
@@ -868,6 +1016,33 @@ class _Run:
         if norm == 0.0:
             return step
         return self._keep(self.p.gamma * heading / norm, rows)[0]
+
+    def _beyond(self, b, rows, route, i_end, step, position, goal) -> np.ndarray | None:
+        """Past the end of the route, where the kept step makes little progress toward a
+        subgoal beyond it: γ along the level set of F through the tip, continuing the
+        route's direction at its end (None otherwise: the route is done).
+
+        The curve covers only the contacts seen at its level (case 1 seed 3: the box's
+        left face); the boundary goes on past them, and so does the tip, until the
+        straight way to the subgoal is free.
+        """
+        if i_end not in (0, len(route) - 1):
+            return None
+        error = goal - position
+        if float(step @ error) >= 0.3 * self.p.gamma * float(np.linalg.norm(error)):
+            return None
+        end = route[i_end] - route[1 if i_end == 0 else -2]
+        x = self.y[list(b.x_idx)]
+        g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
+        norm = float(np.linalg.norm(g))
+        if not (np.isfinite(norm) and norm > 0.0):
+            return None
+        n = g / norm
+        tangent = end - float(end @ n) * n
+        length = float(np.linalg.norm(tangent))
+        if length == 0.0:
+            return None
+        return self._keep(self.p.gamma * tangent / length, rows)[0]
 
     def _route(self, b) -> np.ndarray:
         """Points along the planned level's curve of ``b`` carried to the current level."""

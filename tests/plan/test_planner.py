@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 import pss_opt as pss
 from pss_opt.plan import Plan, Planner, Result
 from pss_opt.plan.query import resolve_target
+from pss_opt.reproduce import PLANNER_OPTIONS
 
 
 def _learn(name: str, seed: int = 0):
@@ -123,6 +124,24 @@ def test_case2_push_ball_goes_straight(case2):
     target = np.array([_task(problem, "push-ball").target[k] for k in ("ball.x", "ball.y")])
     ball = np.array(world.world.object_pose("ball")[:2])
     assert np.linalg.norm(ball - target) < _task(problem, "push-ball").tolerance
+
+
+@pytest.mark.parametrize("case, seed, name", [
+    ("case1", 2, "push-box"),  # the way crosses the box's never-touched top (Run._slide)
+    ("case1", 3, "push-box"),  # the curve covers the left face only (Run._pushing_contact)
+    ("case1", 7, "push-box"),  # the learned F = 0 lies 15 cm off the box (Run._deeper)
+    ("case2", 3, "push-ball"),  # passes the target sideways with steering gain 2
+])
+def test_seeds_that_needed_a_way_round_the_learned_boundary(case, seed, name):
+    """Seeds the planner once failed on (diagnoses in the planner's module notes), run as
+    ``pss-opt reproduce`` runs them."""
+    problem, schema = _learn(case, seed=seed)
+    task = _task(problem, name)
+    world = problem.make_world(seed=seed)
+    result = Planner(schema, **PLANNER_OPTIONS).execute(
+        world, dict(task.target), theta0=task.theta0, tolerance=task.tolerance, max_steps=600)
+    assert result.success and result.final_error < task.tolerance, result
+    assert result.modes[-1] == result.plan.target_mode
 
 
 @pytest.fixture(scope="module")
