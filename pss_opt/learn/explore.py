@@ -35,6 +35,28 @@ Two stage kinds, both driven by the problem file's schedule:
     0.1 of the best). Measured: case 2 push-ball 6/10 -> 9/10 on seeds 0-9 (12/20 ->
     19/20 on 0-19), reach-avoiding 10/10 kept; cases 1 and 3 explore exactly as before.
 
+    Chains of three or more groups through a body with more coordinates than the hand (a
+    held tool, whose angle is observed too: case 3's hand → tool → ball, paper 4.3 step 5)
+    can be re-reached exactly: the world is deterministic, so replaying the recorded joint
+    actions Δθ of an onset's episode from a start equal to its own (θ and **y** within the
+    modes' stillness tolerance) grasps the tool at the recorded point and meets the ball
+    at the recorded contact, where following the hand path with G_{θ,hand} often grasps
+    the tool elsewhere and misses the ball. Replays only repeat old contacts, while the
+    small misses of following vary them, so an episode replays with probability 1 − (the
+    fraction of the last 10 followed episodes that reached the chain; 0.5 before any)
+    and follows otherwise. In a fraction ``discover`` (0.3) of the episodes it looks for
+    a new contact instead: half replay to just before a recorded contact and go *around*
+    it in joint space (sideways, past it, back across, so the hook meets the ball from
+    another side and can pull it toward the robot), half replay a recorded grasp of the
+    tool and babble until the ball moves; the contact made is pushed on (:func:`_push`).
+    Measured on case 3, seeds 0-4 / 5-9, HEAD e87b3f4 → this: targets (two per seed)
+    with a mode-3 sample within 0.05 3/10 → 6/10 and 3/10 → 5/10; mode-3 samples of the
+    sparsest seed 80 → 1481 and 221 → 710; seed 0's ball regions hold 0.74 → 0.93 of
+    seed 3's ball positions (tool 0.94 → 0.95); a planner that pushes from the onset at
+    the ball's start whose first move points most at the target (contact frame, gain 4)
+    succeeds 7/10 → 6/10 and 3/10 → 4/10 following the hand path, 8/10 → 10/10 and
+    5/10 → 7/10 replaying the recorded actions. Cases 1 and 2 explore exactly as before.
+
 Everything here sees only θ, Δθ and **y** as arrays; the joint limits are the robot's own.
 """
 
@@ -46,7 +68,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .log import ExplorationLog
+from .log import ExplorationLog, waypoints
 from .modes import ModeStructure, find_modes
 from .motion_map import MotionMap, contact_frame
 
@@ -90,6 +112,14 @@ class Recorder:
     @property
     def last_y(self) -> np.ndarray:
         return self._rows["y"][-1]
+
+    @property
+    def previous_y(self) -> np.ndarray:
+        return self._rows["y"][-2]
+
+    def recent(self, n: int) -> np.ndarray:
+        """The last ``n`` recorded observations **y**, (n, dim)."""
+        return np.array(self._rows["y"][-n:])
 
     def log(self) -> ExplorationLog:
         return ExplorationLog(*(np.array(self._rows[k]) for k in
@@ -251,7 +281,8 @@ class Experience:
 def explore(rec: Recorder, *, steps: int, reset_interval: int,
             depth: int, stage: int, rng: np.random.Generator, lower: np.ndarray,
             upper: np.ndarray, max_step: float, speed: float = 0.04, wobble: float = 0.05,
-            patience: int = 8, gain: float = 2.0, candidates: int = 24) -> None:
+            patience: int = 8, gain: float = 2.0, candidates: int = 24,
+            discover: float = 0.3) -> None:
     """Aim at the onset of a ``depth``-body chain, then explore that mode keeping it.
 
     Each episode picks a push direction d of the chain's tip toward the frontier of its
@@ -260,9 +291,12 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
     d (:func:`_push`). ``speed`` is the step γ of the hand (Algorithm 2, 5(c)-i),
     ``wobble`` the standard deviation (rad) of the random turn of d per step, ``gain``
     the steering gain that keeps the tip moving along d, ``candidates`` the number of
-    random directions scored per episode.
+    random directions scored per episode. Chains through a body with more coordinates
+    than the hand replay recorded joint actions to their onsets and look for new
+    contacts in a fraction ``discover`` of their episodes (the module notes).
     """
     done, tried = 0, {}  # onset sample -> times replayed (weight 1 / (1 + times))
+    hits: list[bool] = []  # whether the last followed deep-chain episodes reached the chain
     while done < steps:
         experience = Experience.from_log(rec.log())  # refit: the last episode taught more
         budget = min(reset_interval, steps - done)
@@ -281,14 +315,31 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
         tip = list(experience.modes.groups[chain[-1]])
         others = np.setdiff1d(np.arange(len(y)), hand)
         log_y = experience.log.y
+        # A chain through a body with more coordinates than the hand (a held tool: its
+        # angle too): onsets of episodes that started exactly like this one are reached
+        # by replaying their joint actions (the module notes).
+        deep = len(chain) >= 3 and any(len(experience.modes.groups[g]) > len(hand)
+                                       for g in chain)
+        same = np.array([_same_start(experience, s, rec.theta, y) for s, _, _ in onsets]) \
+            if deep else np.zeros(len(onsets), dtype=bool)
+        replayable = [o for o, keep in zip(onsets, same, strict=True) if keep]
+        replay = False
+        if replayable:  # replay as often as following the hand path failed lately
+            p_replay = 1.0 - float(np.mean(hits[-10:])) if hits else 0.5
+            replay = bool(rng.random() < p_replay)
+        if replay:
+            onsets = replayable
         # Onsets of episodes that started like this one (object starts vary) whose hand
         # path leaves at least half the episode for the push, and the direction each
         # first moved the tip in.
         gap = np.array([np.linalg.norm(log_y[s, others] - y[others]) for s, _, _ in onsets])
-        length = np.array([np.linalg.norm(np.diff(log_y[s:t + 1][:, hand], axis=0),
-                                          axis=1).sum() for s, t, _ in onsets])
+        if replay:  # steps of the replayed joint actions
+            length = np.array([float(t - s) for s, t, _ in onsets])
+        else:
+            length = np.array([np.linalg.norm(np.diff(log_y[s:t + 1][:, hand], axis=0),
+                                              axis=1).sum() for s, t, _ in onsets]) / _FAST
         similar = np.flatnonzero(gap <= gap.min() + 0.05)
-        cheap = similar[length[similar] / _FAST <= budget / 2]
+        cheap = similar[length[similar] <= budget / 2]
         if len(cheap) == 0:
             cheap = similar[np.argsort(length[similar], kind="stable")[:3]]
         first_moves = np.array([_unit(experience.first_move(onsets[k][1], tip))
@@ -297,7 +348,7 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
         # per-onset reaches, headed visits and replay weights (the module docstring).
         direct = len(chain) == 2 and len(hand) == len(tip)
         if direct:
-            options = dict(reach=speed * np.maximum(budget - length[cheap] / _FAST, 1.0),
+            options = dict(reach=speed * np.maximum(budget - length[cheap], 1.0),
                            weights=1.0 / (1.0 + np.array([tried.get(onsets[k][1], 0)
                                                           for k in cheap])),
                            headed=True, by_score=True)
@@ -305,14 +356,154 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
             options = {}
         direction, n = experience.frontier(chain, y[tip], first_moves, rng,
                                            candidates=candidates, **options)
+        # Look for a new contact instead in a fraction ``discover`` of the episodes.
+        if replayable and rng.random() < discover:
+            short = sorted(replayable, key=lambda o: o[1] - o[0])
+            short = [o for o in short if o[1] - o[0] <= budget / 2] or short[:3]
+            used = _discover(rec, experience, chain, short, budget, stage, rng, lower,
+                             upper, speed, wobble, patience, max_step, gain)
+            done += used + 1
+            continue
         first, onset, _ = onsets[cheap[n]]
         tried[onset] = tried.get(onset, 0) + 1
-        used = _follow(rec, experience, log_y[first:onset + 1][:, hand], budget, stage,
-                       max_step, hand)
+        if replay:
+            used = _replay(rec, experience, first, onset, budget, stage)
+        else:
+            used = _follow(rec, experience, log_y[first:onset + 1][:, hand], budget, stage,
+                           max_step, hand)
         used += _push(rec, experience, chain, direction,
                       log_y[onset, hand] - log_y[onset - 1, hand], budget - used, stage, rng,
                       speed, wobble, patience, max_step, gain)
+        if deep and not replay:
+            episode = rec.recent(used + 1)
+            hits.append(any(experience.depth_now(a, b) >= len(chain)
+                            for a, b in zip(episode[:-1], episode[1:])))
         done += used + 1  # the reset sample counts as one of the episode's steps
+
+
+def _same_start(experience, first: int, theta: np.ndarray, y: np.ndarray) -> bool:
+    """Whether the episode starting at sample ``first`` started as this one (θ and **y**
+    within the modes' stillness tolerance), so replaying its actions reproduces it."""
+    tol = np.asarray(experience.modes.still_tol, float)
+    return bool(np.all(np.abs(experience.log.theta[first] - theta) <= 1e-9)
+                and np.all(np.abs(experience.log.y[first] - y) <= tol))
+
+
+def _replay(rec, experience, first: int, last: int, budget: int, stage: int) -> int:
+    """Replay the recorded joint actions Δθ of samples first + 1 … last (at most
+    ``budget`` − 1 of them)."""
+    actions = experience.log.action[first + 1:last + 1][:max(budget - 1, 0)]
+    for action in actions:
+        rec.step(action, stage)
+    return len(actions)
+
+
+def _discover(rec, experience, chain, onsets, budget, stage, rng, lower, upper, speed,
+              wobble, patience, max_step, gain) -> int:
+    """Look for a new contact of the chain's tip: either replay to just before a recorded
+    onset and go around it in joint space (:func:`_around`), or replay a recorded grasp
+    of the chain's prefix and babble until the tip moves (:func:`_reach_on`)."""
+    log = experience.log
+    y = rec.last_y
+    grasps = [o for o in experience.onsets if o[2] == chain[:-1]
+              and _same_start(experience, o[0], rec.theta, y) and o[1] - o[0] <= budget / 3]
+    if grasps and rng.random() >= 0.5:
+        hand = list(experience.modes.groups[0])
+        first, onset, _ = grasps[_spread_choice(log.y[[o[1] - 1 for o in grasps]][:, hand],
+                                                rng)]
+        used = _replay(rec, experience, first, onset, budget, stage)
+        return used + _reach_on(rec, experience, chain, budget - used, stage, rng, lower,
+                                upper, speed, wobble, patience, max_step, gain)
+    first, onset, _ = onsets[int(rng.integers(len(onsets)))]
+    used = _replay(rec, experience, first, onset - 1, budget, stage)
+    return used + _around(rec, experience, chain, onset, budget - used, stage, rng, lower,
+                          upper, speed, wobble, patience, max_step, gain)
+
+
+def _go_to(rec, theta, budget, stage, max_step, *, until=None, limit: int = 60
+           ) -> tuple[int, bool]:
+    """Step straight to the joint configuration ``theta`` (within ``budget`` steps, at most
+    ``limit``); stop early when ``until(y_prev, y)`` holds. Returns (steps, stopped)."""
+    used, y = 0, rec.last_y
+    while used < min(budget, limit):
+        delta = theta - rec.theta
+        if np.abs(delta).max() < 1e-9:
+            break
+        y_prev = y
+        y = rec.step(delta * min(1.0, max_step / np.abs(delta).max()), stage)
+        used += 1
+        if until is not None and until(y_prev, y):
+            return used, True
+    return used, False
+
+
+def _spread_choice(points: np.ndarray, rng, radius: float = 0.05) -> int:
+    """A random row of ``points``, each drawn with probability ∝ 1 / (rows within
+    ``radius`` of it): uniform over the distinct places rather than over the records
+    (replays repeat one contact many times)."""
+    crowd = np.array([len(n) for n in cKDTree(points).query_ball_point(points, radius)])
+    weight = 1.0 / crowd
+    return int(rng.choice(len(points), p=weight / weight.sum()))
+
+
+def _joined(experience, chain):
+    return lambda y_prev, y: experience.depth_now(y_prev, y) >= len(chain)
+
+
+def _push_on(rec, experience, chain, budget, stage, rng, speed, wobble, patience, max_step,
+             gain) -> int:
+    """:func:`_push` from a contact just made, along the tip's and the hand's last motion."""
+    hand = list(experience.modes.groups[0])
+    tip = list(experience.modes.groups[chain[-1]])
+    y_prev, y = rec.previous_y, rec.last_y
+    return _push(rec, experience, chain, y[tip] - y_prev[tip], y[hand] - y_prev[hand], budget,
+                 stage, rng, speed, wobble, patience, max_step, gain)
+
+
+def _around(rec, experience, chain, onset, budget, stage, rng, lower, upper, speed, wobble,
+            patience, max_step, gain, *, side=(0.2, 0.7), past=(0.3, 0.9),
+            back: float = 0.3) -> int:
+    """From just before a recorded contact (θ_c = θ(onset − 1), joint step u into it), go
+    around it in joint space: to θ_c + a w (w ⊥ u, |a| ∈ ``side`` rad, random sign), θ_c +
+    a w + b u (b ∈ ``past``), θ_c + b u and θ_c − ``back`` u, so the tip body is met from
+    another side; once it moves, :func:`_push` keeps the mode along the tip's own motion."""
+    log_theta = experience.log.theta
+    centre = log_theta[onset - 1]
+    u = _unit(log_theta[onset] - centre)
+    w = rng.normal(size=len(u))
+    w = _unit(w - (w @ u) * u) if len(u) > 1 else w
+    a = rng.choice([-1.0, 1.0]) * rng.uniform(*side)
+    b = rng.uniform(*past)
+    used = 0
+    for point in (centre + a * w, centre + a * w + b * u, centre + b * u, centre - back * u):
+        steps, touched = _go_to(rec, np.clip(point, lower, upper), budget - 1 - used, stage,
+                                max_step, until=_joined(experience, chain))
+        used += steps
+        if touched:
+            return used + _push_on(rec, experience, chain, budget - used, stage, rng, speed,
+                                   wobble, patience, max_step, gain)
+        if used >= budget - 1:
+            break
+    return used
+
+
+def _reach_on(rec, experience, chain, budget, stage, rng, lower, upper, speed, wobble,
+              patience, max_step, gain, *, hold: int = 20) -> int:
+    """With the chain's prefix held (a sticky tool), babble in joint space (random targets
+    every ``hold`` steps, as :func:`babble`) until the chain's tip body moves, then push it
+    on (:func:`_push`)."""
+    used = 0
+    while used < budget - 1:
+        target = rng.uniform(lower, upper)
+        steps, touched = _go_to(rec, target, budget - 1 - used, stage, max_step,
+                                until=_joined(experience, chain), limit=hold)
+        used += steps
+        if touched:
+            return used + _push_on(rec, experience, chain, budget - used, stage, rng, speed,
+                                   wobble, patience, max_step, gain)
+        if steps == 0:
+            break
+    return used
 
 
 def _ik_step(ik: MotionMap, theta, hand_now, d_hand, max_step):
@@ -321,22 +512,12 @@ def _ik_step(ik: MotionMap, theta, hand_now, d_hand, max_step):
     return step * min(1.0, max_step / max(np.abs(step).max(), 1e-12))
 
 
-def _waypoints(path: np.ndarray, spacing: float, approach: int) -> np.ndarray:
-    """Thin a recorded path to points ``spacing`` apart, keeping its last ``approach``."""
-    kept, last = [], path[0]
-    for point in path[1:-approach]:
-        if np.linalg.norm(point - last) >= spacing:
-            kept.append(point)
-            last = point
-    return np.array(kept + list(path[-approach:]))
-
-
 def _follow(rec, experience, path, budget, stage, max_step, hand, *, fast: float = _FAST,
             slow: float = 0.02, approach: int = 4) -> int:
     """Follow a recorded hand path with the learned inverse kinematics: quickly through
     its thinned waypoints, slowly along its last ``approach`` samples."""
     ik = experience.inverse_kinematics
-    points = _waypoints(path, 0.2, approach)
+    points = waypoints(path, 0.2, approach)
     used, y = 0, rec.last_y
     for n, waypoint in enumerate(points):
         speed = slow if n >= len(points) - approach else fast

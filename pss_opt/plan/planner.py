@@ -78,11 +78,13 @@ Decisions where the paper is silent:
   onset whose first step in contact moved the effect most toward the target. A subgoal
   z(s†) is a pose of the stuck body seen under some grip, and under this episode's grip it
   is in general unreachable; the same path gives the same grip and the same contact. In
-  that mode the effect is pushed by contact-frame steering (gain 4, the lever is longer),
-  and a lost contact is pushed on for up to 8 steps before a re-plan (it is regained as
-  the ball rolls along the L). Measured on case 3 (seeds 0–9, both tasks): 1/20 → 9/20;
-  the other 11 are targets outside every learned region (9) or onsets whose pushes never
-  turn toward the target (seed 5).
+  that mode the effect is pushed by contact-frame steering with gain g = 8, and a lost
+  contact is pushed on for up to 8 steps before a re-plan (it is regained as the ball
+  rolls along the L). The ball meets a face of the L, not a round hand, and drifts off d
+  along it; measured on case 3 seeds 0–9 (both tasks, with the exploration of
+  :mod:`pss_opt.learn.explore`): g = 2, 3, 4, 6, 8, 12 reach 10, 13, 15, 16, 16, 16 of
+  the 20 targets; the 4 left are outside every learned region (Algorithm 2 then raises
+  UnreachableTargetError). Before (subgoals approached by the grip's Jacobian): 1/20.
 - Margins widen by ε_b for every step in which the commanded tip moved nothing (a learned
   F = 0 that lies inside the body, e.g. over a box top that was never touched), until a
   step moves the tip freely again. The step after one that moved nothing slides along
@@ -121,7 +123,7 @@ _LEVEL_STEP = 0.02  # continuation step of a subgoal between levels, units of y^
 _DEEPER = 1.25  # within this many γ of its subgoal a tip past F = 0 goes on in (Run._deeper)
 _SLIDE_TURNS = 4  # a slide turns out from F's level set by 90°/this per stalled step
 _STEER = 3.0  # g of the push steering (Run._push), > 1 for a straight push
-_STEER_GRIPPED = 4.0  # g of a push through a body stuck to the hand (a longer lever)
+_STEER_GRIPPED = 8.0  # g of a push through a body stuck to the hand (module notes)
 _PATIENCE = 8  # steps a push through a stuck body may lose its contact before a re-plan
 _FOLLOW = (0.06, 0.02)  # hand step along a recorded path: on the way, into the contact
 _WAYPOINT_STEPS = 5  # steps spent at most on one waypoint of a recorded path

@@ -129,13 +129,10 @@ def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
 
 
 # Case 3's regions, trained on seed 0, held out seed 3 (measured): the tool, carried by the
-# hand, 0.94 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
-# radius); the ball, pushed through the tool, 0.74 / 0.57: short of the issue's 0.9.
-@pytest.mark.parametrize("body,quiet,rate", [
-    ("tool", ("ball",), 0.9),
-    pytest.param("ball", (), 0.9, marks=pytest.mark.xfail(
-        reason="case 3 ball regions hold 0.74 (ellipsoid) of another seed's positions",
-        strict=True))])
+# hand, 0.95 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
+# radius); the ball, pushed through the tool, 0.93 (0.74 before exploration replayed its
+# onsets and looked for new contacts around them, learn/explore.py).
+@pytest.mark.parametrize("body,quiet,rate", [("tool", ("ball",), 0.9), ("ball", (), 0.9)])
 def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
     schema, world = learned("case3", 0)
     other, other_world = learned("case3", 3)
