@@ -68,7 +68,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .log import ExplorationLog, waypoints
+from .log import ExplorationLog, path_steps, waypoints
 from .modes import ModeStructure, find_modes
 from .motion_map import MotionMap, contact_frame
 
@@ -517,19 +517,16 @@ def _follow(rec, experience, path, budget, stage, max_step, hand, *, fast: float
     """Follow a recorded hand path with the learned inverse kinematics: quickly through
     its thinned waypoints, slowly along its last ``approach`` samples."""
     ik = experience.inverse_kinematics
-    points = waypoints(path, 0.2, approach)
+    steps = path_steps(waypoints(path, 0.2, approach), approach, fast=fast, slow=slow)
+    next(steps)
     used, y = 0, rec.last_y
-    for n, waypoint in enumerate(points):
-        speed = slow if n >= len(points) - approach else fast
-        for _ in range(5):
-            if used >= budget - 1:
-                return used
-            error = waypoint - y[hand]
-            if np.linalg.norm(error) < 0.5 * slow:
-                break
-            d_hand = error * min(1.0, speed / np.linalg.norm(error))
-            y = rec.step(_ik_step(ik, rec.theta, y[hand], d_hand, max_step), stage)
-            used += 1
+    while used < budget - 1:
+        try:
+            d_hand = steps.send(y[hand])
+        except StopIteration:
+            break
+        y = rec.step(_ik_step(ik, rec.theta, y[hand], d_hand, max_step), stage)
+        used += 1
     return used
 
 

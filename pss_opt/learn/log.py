@@ -1,4 +1,5 @@
-"""The exploration log: the only record of the world the learner ever sees."""
+"""The exploration log (the only record of the world the learner ever sees) and the
+following of the hand paths recorded in it."""
 
 from __future__ import annotations
 
@@ -6,7 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ExplorationLog", "waypoints"]
+from ..errors import InvalidInputError
+
+__all__ = ["ExplorationLog", "path_steps", "waypoints"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,10 +57,36 @@ class ExplorationLog:
 
 def waypoints(path: np.ndarray, spacing: float, approach: int) -> np.ndarray:
     """A recorded path thinned to points ``spacing`` apart, keeping its last ``approach``
-    samples (the way into a contact is followed closely, the way there loosely)."""
+    samples (the way into a contact is followed closely, the way there loosely; all of a
+    path no longer than ``approach``)."""
+    path = np.asarray(path, float)
+    if path.ndim != 2 or len(path) < 1 or approach < 1:
+        raise InvalidInputError(f"waypoints needs a path of at least one point and "
+                                f"approach >= 1; got shape {path.shape}, approach={approach!r}")
     kept, last = [], path[0]
     for point in path[1:-approach]:
         if np.linalg.norm(point - last) >= spacing:
             kept.append(point)
             last = point
     return np.array(kept + list(path[-approach:]))
+
+
+def path_steps(points: np.ndarray, close: int, *, fast: float, slow: float,
+               per_point: int = 5):
+    """Hand displacements that follow ``points``: a generator to which the hand's
+    position is sent and which answers with the next Δhand, ``fast`` long toward the
+    points before the last ``close`` and ``slow`` long along those, at most ``per_point``
+    steps at each point and none at a point nearer than slow / 2; it stops after the last.
+
+    Prime it with ``next`` first. Exploration (reaching a recorded onset) and the planner
+    (:mod:`pss_opt.plan.approach`) follow recorded paths with it.
+    """
+    hand = yield None
+    for n, point in enumerate(points):
+        speed = slow if n >= len(points) - close else fast
+        for _ in range(per_point):
+            error = point - hand
+            distance = float(np.linalg.norm(error))
+            if distance < 0.5 * slow:
+                break
+            hand = yield error * min(1.0, speed / distance)

@@ -23,17 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from ..learn.log import waypoints
+from ..opt._base import as_finite_array
 
 __all__ = ["RecordedApproach", "recorded_approach"]
 
 _SPACING = 0.2  # distance between the thinned waypoints of a recorded hand path
 _CLOSE = 4  # last samples of the path kept as waypoints (the way into the contact)
-# Steps over which the tip's first motion at an onset is measured: the onset step alone,
-# the last one a replay reproduces (later ones were exploration's own pushes; measured on
-# case 3 seeds 0-9: 3 steps choose an onset whose replayed contact pushes seed 0's ball
-# the wrong way, 0/2 tasks instead of 2/2).
-_FIRST_MOVE = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,16 +71,23 @@ class RecordedApproach:
     actions: np.ndarray
     states: np.ndarray
 
+    def __post_init__(self):
+        for name in ("waypoints", "heading", "theta", "actions", "states"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
 
 def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, *,
                       tolerance: float) -> RecordedApproach | None:
     """The observed onset of ``mode`` to follow from ``y`` toward ``target``.
 
-    Candidates are the onsets of ``mode`` (transitions into it from a shorter chain) of
-    episodes that started with every body but the hand within ``tolerance`` of where it
-    is now, whose tip was still there just before the contact. Among them the one whose
-    first step in contact moved the tip most toward ``target`` (a contact whose normal
-    points the way the body has to go) is chosen; None without a candidate.
+    Candidates are the onsets of ``mode`` (transitions into it from a shorter chain, the
+    first in their episode) of episodes that started with every body but the hand within
+    ``tolerance`` of where it is now, whose tip was still there just before the contact.
+    Among them the one whose onset step (the first in contact, the last a replay
+    reproduces) moved the tip most toward ``target`` (a contact whose normal points the
+    way the body has to go) is chosen; None without a candidate.
 
     Parameters
     ----------
@@ -94,8 +98,16 @@ def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, 
     target : (dim tip,) where the tip is to go, in its group's index order.
     tolerance : distance within which a body counts as where it was.
     """
+    if not (isinstance(mode, int | np.integer) and 0 <= mode < len(modes.modes)):
+        raise InvalidInputError(f"mode must be one of the {len(modes.modes)} learned modes, "
+                                f"got {mode!r}")
+    Y = np.asarray(log.y, float)
+    y = as_finite_array(y, "y", ndim=1, shape=(Y.shape[1],))
     chain = modes.modes[mode]
     hand, tip = list(modes.groups[chain[0]]), list(modes.groups[chain[-1]])
+    target = as_finite_array(target, "target", ndim=1, shape=(len(tip),))
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise InvalidInputError(f"tolerance must be a non-negative number, got {tolerance!r}")
     others = np.setdiff1d(np.arange(len(y)), hand)
     onsets = np.array([tr.t for tr in modes.transitions
                        if tr.target == mode and len(modes.modes[tr.source]) < len(chain)],
@@ -104,17 +116,15 @@ def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, 
         return None
     start_of = log.episode_start
     starts = start_of[onsets]
-    Y = log.y
-    like = (np.linalg.norm(Y[starts][:, others] - y[others], axis=1) <= tolerance) \
+    seen = np.concatenate([[0], np.cumsum(np.asarray(modes.mode_of) == mode)])
+    first = seen[onsets] == seen[starts]  # no earlier sample of the episode in the mode
+    like = first & (np.linalg.norm(Y[starts][:, others] - y[others], axis=1) <= tolerance) \
         & (np.linalg.norm(Y[onsets - 1][:, tip] - y[tip], axis=1) <= tolerance)
     onsets, starts = onsets[like], starts[like]
     if not len(onsets):
         return None
-    # the tip's first motion, within the onset's episode
-    end = np.minimum(onsets + _FIRST_MOVE - 1, len(Y) - 1)
-    end = np.where(start_of[end] == starts, end, onsets)
-    move = Y[end][:, tip] - Y[onsets - 1][:, tip]
-    way = np.asarray(target, float) - y[tip]
+    move = Y[onsets][:, tip] - Y[onsets - 1][:, tip]
+    way = target - y[tip]
     cosine = (move @ way) / np.maximum(np.linalg.norm(move, axis=1)
                                        * max(float(np.linalg.norm(way)), 1e-300), 1e-300)
     k = int(np.argmax(cosine))

@@ -107,6 +107,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from ..errors import InvalidInputError, SolverError, UnknownNameError, UnreachableTargetError
+from ..learn.log import path_steps
 from ..learn.motion_map import contact_frame
 from ..opt import BoundaryRows, keep_step
 from ..opt._base import as_finite_array
@@ -295,6 +296,7 @@ class Planner:
         self.horizon = horizon
         self.max_joint_step = max_joint_step
         self._frames: dict[int, np.ndarray | None] = {}
+        self._pushes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._check_options()
 
     def _check_options(self) -> None:
@@ -351,7 +353,7 @@ class Planner:
         """:meth:`_plan`, with the recorded approach into a target mode through a stuck
         body when the bodies are where an episode with such an onset started."""
         plan = self._plan(y0, target)
-        if len(plan.sequence) < 2 or plan.sequence[0] != 0 \
+        if len(plan.sequence) < 2 or len(self.schema.modes.modes[plan.sequence[0]]) != 1 \
                 or not self._stuck(plan.target_mode):
             return plan
         approach = recorded_approach(self.schema.log, self.schema.modes, y0, plan.target_mode,
@@ -576,6 +578,20 @@ class Planner:
             self._frames[mode] = frame
         return self._frames[mode]
 
+    def _logged_pushes(self, boundary) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Logged steps in ``boundary``'s target mode that were in contact before the step:
+        y^(k)(t − 1), y^(ℓ)(t − 1) and Δy^(ℓ)(t), cached (:meth:`_Run._pushing_contact`)."""
+        key = id(boundary)
+        if key not in self._pushes:
+            log, mode_of = self.schema.log, np.asarray(self.schema.modes.mode_of)
+            t = np.flatnonzero((mode_of == boundary.target) & ~np.asarray(log.starts))
+            t = t[(t > 0) & (mode_of[np.maximum(t - 1, 0)] == boundary.target)]
+            y = np.asarray(log.y, float)
+            effect = list(boundary.effect_idx)
+            self._pushes[key] = (y[t - 1][:, list(boundary.cause_idx)], y[t - 1][:, effect],
+                                 y[t][:, effect] - y[t - 1][:, effect])
+        return self._pushes[key]
+
     def _stuck(self, mode: int) -> bool:
         """Whether ``mode``'s chain holds, between the hand and the tip, a body with more
         coordinates than the hand: one stuck to it, whose pose is a function of θ at a grip
@@ -652,10 +668,11 @@ class _Run:
         self.keep_calls = []  # (desired, rows, max_step) of every keep-step QP
         self._routes = {}  # the last route of _route and its key
         self.contacts = {}  # id(boundary) -> (y^(k), y^(ℓ)) of the last step in its target
-        self.waypoint = self.on_waypoint = self.into = 0  # progress along plan.approach
+        self.path, self.into = None, 0  # path_steps along plan.approach, steps past it
         self.replayed = self._replayable(plan.approach, theta, y)  # Δθ replayed so far
         self.lost = 0  # steps a push through a stuck body has been out of contact
-        self._deep = None  # (plan, stage) while Run._deeper goes on into a boundary
+        self._subgoal_cache = {}  # id(boundary) -> (key, subgoal) of _planned_subgoal
+        self._deep = None  # (replans, stage) while Run._deeper goes on into a boundary
 
     @property
     def mode(self) -> int:
@@ -678,7 +695,7 @@ class _Run:
             boundary = p._boundary(self.mode, next_mode)
             goal = self._last_contact(boundary)
             if goal is None:
-                goal = p._subgoal(boundary, plan.s[self.stage], y, plan.levels[self.stage])
+                goal = self._planned_subgoal(boundary)
         error = goal - y[tip]
         distance = float(np.linalg.norm(error))
         desired = error * min(1.0, p.gamma / max(distance, 1e-12))  # 5(c)-i
@@ -720,8 +737,11 @@ class _Run:
     def _replayable(self, approach: RecordedApproach | None, theta: np.ndarray,
                     y: np.ndarray) -> int | None:
         """0 when the recorded Δθ of ``approach`` can be replayed from here (θ as recorded,
-        every observation within ε_b of the record), else None (:mod:`.approach`)."""
+        every observation within ε_b of the record, no recorded step beyond the planner's
+        largest joint step), else None (:mod:`.approach`)."""
         if approach is None or not np.allclose(theta, approach.theta, rtol=0.0, atol=1e-9):
+            return None
+        if len(approach.actions) and np.max(np.abs(approach.actions)) > self.p._joint_step:
             return None
         return 0 if np.max(np.abs(y - approach.states[0])) <= self.p.eps_b else None
 
@@ -730,26 +750,29 @@ class _Run:
         through its waypoints, slowly along the way into the contact, then along the
         recorded heading; None once that is done without the contact."""
         approach, hand = self.plan.approach, list(self.p.schema.modes.groups[0])
-        fast, slow = _FOLLOW
-        points = approach.waypoints
         if self.replayed is not None:
             if self.replayed < len(approach.actions):
                 self.replayed += 1
                 return np.array(approach.actions[self.replayed - 1], dtype=float)
-            self.replayed, self.waypoint = None, len(points)  # replayed: on into the contact
-        while self.waypoint < len(points):
-            error = points[self.waypoint] - self.y[hand]
-            distance = float(np.linalg.norm(error))
-            if distance < 0.5 * slow or self.on_waypoint >= _WAYPOINT_STEPS:
-                self.waypoint, self.on_waypoint = self.waypoint + 1, 0
-                continue
-            self.on_waypoint += 1
-            speed = slow if self.waypoint >= len(points) - approach.close else fast
-            return self._hand_step(error * min(1.0, speed / distance))
+            self._follow_from(len(approach.waypoints))  # replayed: on into the contact
+        if self.path is None:
+            self._follow_from(0)
+        try:
+            return self._hand_step(self.path.send(self.y[hand]))
+        except StopIteration:
+            pass
         if self.into < _INTO_CONTACT:
             self.into += 1
-            return self._hand_step(slow * approach.heading)
+            return self._hand_step(_FOLLOW[1] * approach.heading)
         return None
+
+    def _follow_from(self, waypoint: int) -> None:
+        """Follow the plan's recorded hand path on from its waypoint number ``waypoint``."""
+        approach = self.plan.approach
+        self.replayed, self.into = None, 0
+        self.path = path_steps(approach.waypoints[waypoint:], approach.close,
+                               fast=_FOLLOW[0], slow=_FOLLOW[1], per_point=_WAYPOINT_STEPS)
+        next(self.path)
 
     def _within_range(self, dtheta: np.ndarray, jacobian) -> np.ndarray:
         """Δθ kept inside the joint range seen in exploration, as close as it allows.
@@ -801,25 +824,30 @@ class _Run:
         toward = target.values - y_l
         if not float(np.linalg.norm(toward)) > 0.0:
             return None
-        log, mode_of = p.schema.log, np.asarray(p.schema.modes.mode_of)
-        t = np.flatnonzero((mode_of == boundary.target) & ~np.asarray(log.starts))
-        t = t[(t > 0) & (mode_of[t - 1] == boundary.target)]  # in contact before the step
-        if not len(t):
+        cause_at, effect_at, moved = p._logged_pushes(boundary)
+        if not len(moved):
             return None
-        y = np.asarray(log.y, float)
-        cause, effect = list(boundary.cause_idx), list(boundary.effect_idx)
-        carried = y[t - 1][:, cause] + (y_l - y[t - 1][:, effect]) @ np.asarray(shift).T
-        moved = y[t][:, effect] - y[t - 1][:, effect]
+        carried = cause_at + (y_l - effect_at) @ np.asarray(shift).T
         along = moved @ toward / np.maximum(np.linalg.norm(moved, axis=1), 1e-300) \
             / float(np.linalg.norm(toward))
-        subgoal = p._subgoal(boundary, self.plan.s[self.stage], self.y,
-                             self.plan.levels[self.stage])
+        subgoal = self._planned_subgoal(boundary)
         near = np.linalg.norm(carried - subgoal, axis=1) < p.eps_p
         good = along > np.sqrt(0.5)
-        if not good.any() or (near.any() and float(np.mean(along[near])) > 0.0):
+        if not good.any() or not near.any() or float(np.mean(along[near])) > 0.0:
             return None
         found = carried[good]
         return found[int(np.argmin(np.linalg.norm(found - subgoal, axis=1)))]
+
+    def _planned_subgoal(self, boundary) -> np.ndarray:
+        """:meth:`Planner._subgoal` of the stage in force, cached on what it depends on
+        (the boundary, s†, the level and the effect's y^(ℓ), still while it is not pushed)."""
+        stage = self.stage
+        y_l = self.y[list(boundary.effect_idx)]
+        key = (id(boundary), float(self.plan.s[stage]), self.plan.levels[stage], y_l.tobytes())
+        if self._subgoal_cache.get(id(boundary), (None,))[0] != key:
+            self._subgoal_cache[id(boundary)] = (key, self.p._subgoal(
+                boundary, self.plan.s[stage], self.y, self.plan.levels[stage]))
+        return self._subgoal_cache[id(boundary)][1]
 
     def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
                    ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -946,7 +974,7 @@ class _Run:
         The learned F = 0 may lie off the body (fitted at other levels): the contact is
         further in, and the go-in step of 5(c) shrinks to nothing at ‖goal − tip‖ = γ.
         """
-        key = (id(self.plan), self.stage)
+        key = (self.replans, self.stage)
         latched, self._deep = self._deep == key, None
         if next_mode is None or self.mode_log[-1] == -1:
             return None  # nothing moved: something unlearned blocks the way in
@@ -958,7 +986,7 @@ class _Run:
         x = self.y[list(b.x_idx)]
         g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
         norm = float(np.linalg.norm(g))
-        if not (np.isfinite(norm) and norm > 0.0) or float(b.value(x)) >= 0.0:
+        if not (np.isfinite(norm) and norm > 0.0) or not float(b.value(x)) < 0.0:
             return None
         self._deep = key
         return -p.gamma * g / norm
@@ -984,19 +1012,26 @@ class _Run:
         i_goal = int(np.argmin(np.linalg.norm(route - goal, axis=1)))
         if i_now == i_goal:
             return None
-        ahead = route[i_now + int(np.sign(i_goal - i_now))] - route[i_now]
+        found = self._level_set(b, route[i_now + int(np.sign(i_goal - i_now))] - route[i_now])
+        if found is None:
+            return None
+        tangent, n = found
+        angle = min(self.stalls, _SLIDE_TURNS) * np.pi / (2 * _SLIDE_TURNS)
+        return self.p.gamma * (np.cos(angle) * tangent + np.sin(angle) * n)
+
+    def _level_set(self, b, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The unit part of ``direction`` along the level set of ``b``'s F through the tip
+        (``direction`` minus its part along ∇_k F) and the unit ∇_k F; None where ∇_k F
+        overflows or vanishes, or ``direction`` is along it."""
         x = self.y[list(b.x_idx)]
         g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
         norm = float(np.linalg.norm(g))
         if not (np.isfinite(norm) and norm > 0.0):
             return None
         n = g / norm
-        tangent = ahead - float(ahead @ n) * n
+        tangent = direction - float(direction @ n) * n
         length = float(np.linalg.norm(tangent))
-        if length == 0.0:
-            return None
-        angle = min(self.stalls, _SLIDE_TURNS) * np.pi / (2 * _SLIDE_TURNS)
-        return self.p.gamma * (np.cos(angle) * tangent / length + np.sin(angle) * n)
+        return None if length == 0.0 else (tangent / length, n)
 
     def _along_route(self, b, rows, step, position, goal) -> np.ndarray:
         """Toward the subgoal along the curve of the planned level, carried to the
@@ -1033,18 +1068,8 @@ class _Run:
         error = goal - position
         if float(step @ error) >= 0.3 * self.p.gamma * float(np.linalg.norm(error)):
             return None
-        end = route[i_end] - route[1 if i_end == 0 else -2]
-        x = self.y[list(b.x_idx)]
-        g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
-        norm = float(np.linalg.norm(g))
-        if not (np.isfinite(norm) and norm > 0.0):
-            return None
-        n = g / norm
-        tangent = end - float(end @ n) * n
-        length = float(np.linalg.norm(tangent))
-        if length == 0.0:
-            return None
-        return self._keep(self.p.gamma * tangent / length, rows)[0]
+        found = self._level_set(b, route[i_end] - route[1 if i_end == 0 else -2])
+        return None if found is None else self._keep(self.p.gamma * found[0], rows)[0]
 
     def _route(self, b) -> np.ndarray:
         """Points along the planned level's curve of ``b`` carried to the current level."""
@@ -1105,20 +1130,16 @@ class _Run:
         self.ys.append(y)
         if self.replayed is not None and self.replayed == len(self.ys) - 1 \
                 and np.max(np.abs(y - self.plan.approach.states[self.replayed])) > self.p.eps_b:
-            # off the record: follow the recorded hand path on from its nearest waypoint
-            hand = list(self.p.schema.modes.groups[0])
-            self.waypoint = int(np.argmin(np.linalg.norm(
-                self.plan.approach.waypoints - y[hand], axis=1)))
-            self.replayed = None
+            self._follow_from(self._nearest_waypoint())  # off the record
         self.mode_log.append(-1 if detected is None else detected)
         if self.mode == self.plan.target_mode and self.p._stuck(self.mode) \
                 and self.p._frame(self.mode) is not None:
             # A push through a stuck body loses and regains its contact as the body rolls
             # along the tool; it keeps pushing for a while (as exploration does, 4.1).
             self.lost = 0 if detected == self.mode else self.lost + 1
-            if detected is not None and detected != self.mode:
-                self.visited.append(detected)
             if self.lost <= _PATIENCE:
+                if detected is not None and detected != self.mode:
+                    self.visited.append(detected)
                 return
         if detected is None or detected == self.mode:
             return
@@ -1140,11 +1161,19 @@ class _Run:
             self.plan = self.p._plan_from(self.y, self.plan.target)
         except UnreachableTargetError:
             pass  # from here the regions say no: keep the old plan
+        self.path = None
+        if self.plan.approach is not None:  # its hand path, on from the nearest waypoint
+            self._follow_from(self._nearest_waypoint())
         modes = self.p.schema.modes.modes
         chain = modes[detected]
         # Control the deepest planned mode whose chain the detected one starts with.
         fits = [n for n, m in enumerate(self.plan.sequence) if chain[:len(modes[m])] == modes[m]]
         self.stage = max(fits) if fits else 0
+
+    def _nearest_waypoint(self) -> int:
+        hand = list(self.p.schema.modes.groups[0])
+        return int(np.argmin(np.linalg.norm(self.plan.approach.waypoints - self.y[hand],
+                                             axis=1)))
 
 
 def _frozen(x, dtype=float) -> np.ndarray:

@@ -91,9 +91,12 @@ CASES = ["case1", "case2", "case3"]
 # tool (78 training events; cross-validation keeps the paper's kernel) and 0.56 tool ->
 # ball (33 events, 16 held-out samples), and the curves traced through the 5-D hand ->
 # tool and tool -> ball boundaries leave F = 0 by up to 2–3 cm (|F|/|∇F|) between nodes.
-# With the full schedule (170–360 tool -> ball events) the rotating frame chosen by CV
-# classifies other seeds' tool -> ball samples at 0.75–0.87 (seeds 0–3; the paper's
-# kernel 0.54–0.62): still short of the target.
+# With the full schedule (HEAD c1604c4, seeds 0–4, 180–230 tool -> ball events, 115–145
+# hand -> tool) and each seed's boundaries tested on the four others' events: tool -> ball
+# 0.67–0.97 (mean 0.83 per train seed 0.85, 0.78, 0.85, 0.91, 0.77; all choose a rotating
+# frame), hand -> tool 0.80–0.98 (mean 0.87): still short of the target. A classifier that
+# knows the L's true shape gets only 0.92–0.97 on tool -> ball (contact: the ball within
+# 1 mm of the L; 10 % of the free samples lie within 1–2 mm of it).
 CASE3_SHORT = pytest.param("case3", marks=pytest.mark.xfail(
     reason="case 3: too few tool contacts in babbling (held-out accuracy 0.94 hand -> "
            "tool, 0.56 tool -> ball; curves 2–3 cm off F = 0)", strict=True))
@@ -559,6 +562,38 @@ def test_rotating_frame_gradient_slice_casadi_and_store(tmp_path):
         ContactFrameSVM(F.svm, F.shift, 0.1, rotation=(0, 0, 1, 1))
     with pytest.raises(InvalidInputError, match="translation"):
         ContactFrameSVM(F.svm, np.zeros((3, 2)), 0.1, rotation=F.rotation)
+
+
+def test_a_rotating_frame_needs_no_margin_over_the_paper_kernel(monkeypatch):
+    """A rotating frame that classifies one more held-out sample than the paper's kernel is
+    chosen; the linear contact frame needs more than one paired standard error."""
+    from pss_opt.learn import boundary
+
+    before, after = rotating_contacts(n=60)  # <= 80 events: no screening
+    frame = np.vstack([np.eye(2), np.zeros((1, 2))])[[2, 0, 1]]
+    scale = float(np.sqrt(np.var(np.vstack([before, after]), axis=0).sum()))
+    paper = np.ones(120)
+    paper[:12] = 0.0  # 0.9
+    better = paper.copy()
+    better[[0, 1]], better[20] = 1.0, 0.0  # one more sample; paired SE sqrt(3) / 120
+    target = (0, 1, 2, 1)
+
+    def select(rotating_gain: bool):
+        def fake_cv(b, a, candidate, scale, nu, solver, folds):
+            _, weight, _, rotation = candidate
+            if rotation is None:
+                return (paper if weight == 1.0 else better), scale
+            return (better if rotating_gain and rotation == target else paper), scale
+
+        monkeypatch.setattr(boundary, "_cv", fake_cv)
+        return boundary._select(before, after, 3, frame, scale=scale, nu=1000.0,
+                                solver="clarabel", folds=3)
+
+    shift, weight, _, cv, rotation = select(True)
+    assert rotation == target and weight == 0.01 and cv == pytest.approx(better.mean())
+    shift, weight, _, cv, rotation = select(False)  # only the linear frame gains: kept out
+    assert rotation is None and weight == 1.0 and not shift.any()
+    assert cv == pytest.approx(0.9)
 
 
 @pytest.mark.parametrize(("order", "swap"), [((2, 0, 1), False), ((1, 2, 0), False),

@@ -129,7 +129,7 @@ def test_case2_push_ball_goes_straight(case2):
 @pytest.mark.parametrize("case, seed, name", [
     ("case1", 2, "push-box"),  # the way crosses the box's never-touched top (Run._slide)
     ("case1", 3, "push-box"),  # the curve covers the left face only (Run._pushing_contact)
-    ("case1", 7, "push-box"),  # the learned F = 0 lies 15 cm off the box (Run._deeper)
+    ("case1", 7, "push-box"),  # the learned F = 0 lies off the box (Run._deeper)
     ("case2", 3, "push-ball"),  # passes the target sideways with steering gain 2
 ])
 def test_seeds_that_needed_a_way_round_the_learned_boundary(case, seed, name):
@@ -138,6 +138,7 @@ def test_seeds_that_needed_a_way_round_the_learned_boundary(case, seed, name):
     problem, schema = _learn(case, seed=seed)
     task = _task(problem, name)
     world = problem.make_world(seed=seed)
+    world.reset(theta=task.theta0)  # as reproduce does: case 1 draws the box's start again
     result = Planner(schema, **PLANNER_OPTIONS).execute(
         world, dict(task.target), theta0=task.theta0, tolerance=task.tolerance, max_steps=600)
     assert result.success and result.final_error < task.tolerance, result
@@ -188,7 +189,49 @@ def test_case3_from_another_arm_pose_follows_the_recorded_hand_path(case3):
                                                       tolerance=task.tolerance, max_steps=600)
     approach = result.plan.approach
     assert approach is not None
-    assert not np.allclose(result.trajectory.theta[1], approach.theta + approach.actions[0])
+    steps = np.diff(result.trajectory.theta, axis=0)
+    assert not np.allclose(steps[0], approach.actions[0])  # not a replay
+    chains = [len(schema.modes.modes[m]) for m in result.modes]
+    assert chains[:3] == [1, 2, 3]
+    assert result.success and result.final_error < task.tolerance
+
+
+class _Nudged:
+    """A world that adds ``by`` to its moving step number ``at`` (from 0; a slip of the
+    arm)."""
+
+    def __init__(self, world, at, by):
+        self.world, self.at, self.by, self.n = world, at, by, 0
+
+    observation_names = property(lambda self: self.world.observation_names)
+    theta = property(lambda self: self.world.theta)
+
+    def reset(self, **kwargs):
+        return self.world.reset(**kwargs)
+
+    def step(self, dtheta):
+        dtheta = np.asarray(dtheta, dtype=float)
+        if np.any(dtheta):  # the planner's first look (a zero step) is not counted
+            dtheta = dtheta + (self.by if self.n == self.at else 0.0)
+            self.n += 1
+        return self.world.step(dtheta)
+
+
+def test_case3_a_replay_knocked_off_the_record_follows_the_hand_path(case3):
+    """A slip of 0.03 rad in the 3rd replayed step takes the observations off the record:
+    the run stops replaying (its later steps are not the recorded ones) and follows the
+    recorded hand path into the same contact instead."""
+    problem, schema = case3
+    task = _task(problem, "tool-to-near")
+    world = _Nudged(problem.make_world(seed=2), at=2, by=-0.03)
+    result = Planner(schema, extrapolate=0.1).execute(world, dict(task.target),
+                                                      tolerance=task.tolerance, max_steps=600)
+    approach = result.plan.approach
+    steps = np.diff(result.trajectory.theta, axis=0)
+    # the first two steps (and the slipped third, less its slip) are the recorded ones
+    np.testing.assert_allclose(steps[:2], approach.actions[:2], atol=1e-12)
+    np.testing.assert_allclose(steps[2] + 0.03, approach.actions[2], atol=1e-12)
+    assert not np.allclose(steps[3:8], approach.actions[3:8])
     chains = [len(schema.modes.modes[m]) for m in result.modes]
     assert chains[:3] == [1, 2, 3]
     assert result.success and result.final_error < task.tolerance
