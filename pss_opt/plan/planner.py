@@ -326,15 +326,17 @@ class Planner:
 
     # ------------------------------------------------------------------ steps 1–4 (4')
 
-    def plan(self, y0, target) -> Plan:
+    def plan(self, y0, target, *, names=None) -> Plan:
         """τ†, s† and the subgoals that reach ``target`` from ``y0`` (steps 1–4, 4').
 
         Parameters
         ----------
         y0 : array, shape (L_o,)
             The observation at the start.
-        target : ``(indices, values)``
+        target : ``(indices, values)``, or mapping name → value with ``names``
             Indices into **y** covering exactly one learned body, and its values.
+        names : sequence of str, optional
+            The observation names (``world.observation_names``), for a target by names.
 
         Raises
         ------
@@ -346,7 +348,8 @@ class Planner:
         """
         y0 = as_finite_array(y0, "y0", ndim=1, shape=(self.schema.observation_dim,))
         target = target if isinstance(target, Target) else resolve_target(
-            target, self.schema.modes.groups, self.schema.observation_dim)
+            target, self.schema.modes.groups, self.schema.observation_dim,
+            names=None if names is None else tuple(names))
         return self._plan_from(y0, target)
 
     def _plan_from(self, y0: np.ndarray, target: Target) -> Plan:

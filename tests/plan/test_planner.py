@@ -342,6 +342,22 @@ def test_subgoals_are_carried_along_the_boundary_to_the_current_level(case1, r, 
 # ----------------------------------------------------------------------------- errors
 
 
+def test_plan_by_names_is_the_plan_by_indices(case1):
+    problem, schema = case1
+    world = problem.make_world(seed=0)
+    y0 = world.reset()
+    names = world.observation_names
+    by_name = Planner(schema).plan(y0, {"ball.x": 1.9}, names=names)
+    by_index = Planner(schema).plan(y0, ([names.index("ball.x")], [1.9]))
+    assert by_name.sequence == by_index.sequence and by_name.region == by_index.region
+    for a, b in zip(by_name.subgoals, by_index.subgoals):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(pss.UnknownNameError, match="ball.x"):
+        Planner(schema).plan(y0, {"bal.x": 1.9}, names=names)
+    with pytest.raises(pss.InvalidInputError, match="names"):
+        Planner(schema).plan(y0, {"ball.x": 1.9})
+
+
 def test_unknown_name_lists_the_names(case1):
     problem, schema = case1
     world = problem.make_world(seed=0)
