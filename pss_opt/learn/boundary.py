@@ -149,7 +149,18 @@ Decisions where the paper is silent:
   * dim y^(k) ≥ 3 (the paper gives no curve; e.g. an L tool's pose touching a ball): a
     :class:`PolylineCurve` through the projected samples ordered along their first
     principal axis (moving-averaged, L nodes by arc length, projected again): s indexes
-    the observed contacts along their main direction of spread.
+    the observed contacts along their main direction of spread. Chords between projected
+    nodes cut through F's curvature or jump between pieces of F = 0 (case 3 full
+    schedule, seeds 0–4: 0.63–0.89 of the worst curve within 0.01 of F = 0, |F|/‖∇F‖,
+    up to 0.45 off), so while a chord's quarter points lie further than 0.005 x the data
+    scale from F = 0 the chain is respaced into (L − 1) m + 1 nodes, m = 2, 4, …, 16
+    (node k m is the old node k), and chords still off F = 0 are walked along it
+    (tangent steps of ≤ 0.02 x the data scale, each projected back; a chord between two
+    pieces of F = 0 that no walk joins is kept). Then ≥ 0.98 of every curve is within
+    0.01 (the rest: one chord between pieces of F = 0 on seeds 0, 2, 3), fit_boundaries
+    takes 0.06–0.18 s longer, and the planner's case 3 runs are unchanged (seeds 0–4). The nodes
+    lie where F = 0 does: on seeds 1–4 within 0.027 of the L touching the ball (median
+    2–4 mm), on seed 0 up to 0.054 inside it at one level (with 9 nodes: 0.053).
 
   Curves start at the end whose coordinates have the smaller sum, a rule that does not
   depend on the order of the observation variables. Under a contact frame a level's
@@ -185,6 +196,9 @@ _SCREEN_EVENTS, _SCREEN_KEEP = 80, 4  # rotating frames: screened on 80 events, 
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
+# dim y^(k) ≥ 3 curves: chords within this x the data scale of F = 0, else nodes x 2, 4, …
+_CHORD_TOL, _SUBDIVIDE = 0.005, (1, 2, 4, 8, 16)
+_WALK_STEP = 0.02  # ... and chords that still leave it walked along F = 0, steps ≤ this x scale
 
 
 class BoundaryWarning(UserWarning):
@@ -955,7 +969,8 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
     if len(chain) < 2:
         return PolylineCurve(chain[:1], level)
     nodes0 = _respace(chain, n_nodes)
-    if nodes0[-1].sum() < nodes0[0].sum():  # start at the end with the smaller coordinate sum
+    flip = bool(nodes0[-1].sum() < nodes0[0].sum())
+    if flip:  # start at the end with the smaller coordinate sum
         nodes0 = nodes0[::-1]
     if dk == 2:
         try:
@@ -973,8 +988,85 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
                           f"data scale {scale:.3g}); the traced polyline is used instead")
             return PolylineCurve(nodes0, level)
         return curve
-    projected = _project(svm, nodes0, level, scale)
-    return PolylineCurve(projected if len(projected) >= 2 else nodes0, level)
+    return _dense_polyline(svm, chain, nodes0, level, scale, flip=flip)
+
+
+def _chord_residual(svm, nodes: np.ndarray, level: np.ndarray) -> float:
+    """Largest |F| / ‖∇_k F‖ at the quarter points of a polyline's segments at ``level``."""
+    t = np.array([0.25, 0.5, 0.75])[:, None, None]
+    points = (nodes[:-1] + t * np.diff(nodes, axis=0)).reshape(-1, nodes.shape[1])
+    x = np.hstack([points, np.broadcast_to(level, (len(points), len(level)))])
+    grad = np.linalg.norm(svm.gradient(x)[:, :nodes.shape[1]], axis=1)
+    return float(np.max(np.abs(svm.decision_function(x)) / np.maximum(grad, 1e-300)))
+
+
+def _dense_polyline(svm, chain, nodes0, level, scale, *, flip: bool) -> PolylineCurve:
+    """The dim y^(k) ≥ 3 curve: ``nodes0`` projected onto F = 0, subdivided while its chords
+    leave F = 0 (see the module notes).
+
+    The chain is respaced into (L − 1) m + 1 nodes by arc length, m in :data:`_SUBDIVIDE`
+    (node k m is node k of m = 1, so s/m is the parameter of the L-node curve), each
+    projected onto F = 0, until every chord's quarter points lie within :data:`_CHORD_TOL`
+    x the data scale of F = 0 (|F| / ‖∇_k F‖); else the m with the smallest such residual,
+    whose chords still off F = 0 are replaced by walks along it (:func:`_walk`) where one
+    reaches the chord's far node.
+    """
+    best = None
+    for m in _SUBDIVIDE:
+        nodes = nodes0 if m == 1 else _respace(chain, (len(nodes0) - 1) * m + 1)
+        if flip and m > 1:
+            nodes = nodes[::-1]
+        projected = _project(svm, nodes, level, scale)
+        if len(projected) < 2:
+            if best is None:
+                best = (np.inf, nodes0)
+            continue
+        residual = _chord_residual(svm, projected, level)
+        if best is None or residual < best[0]:
+            best = (residual, projected)
+        if residual <= _CHORD_TOL * scale:
+            break
+    nodes = best[1]
+    if np.isfinite(best[0]) and best[0] > _CHORD_TOL * scale:
+        step = float(np.clip(np.median(np.linalg.norm(np.diff(nodes, axis=0), axis=1)),
+                             1e-3 * scale, _WALK_STEP * scale))
+        pieces = [nodes[:1]]
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            if _chord_residual(svm, np.array([a, b]), level) > _CHORD_TOL * scale:
+                pieces.append(_walk(svm, a, b, level, scale, step))
+            pieces.append(b[None])
+        nodes = np.vstack(pieces)
+    return PolylineCurve(nodes, level)
+
+
+def _walk(svm, start: np.ndarray, goal: np.ndarray, level: np.ndarray, scale: float,
+          step: float) -> np.ndarray:
+    """Points on F = 0 from ``start`` toward ``goal`` (both on it, excluded), ``step`` apart.
+
+    Each step goes along the part of (goal − z) tangent to F = 0 and is projected back
+    onto it by Newton steps along ∇_k F. Empty when F = 0 does not lead there within
+    3 ‖goal − start‖ / step steps (two pieces of F = 0: the chord is kept).
+    """
+    dk, z, path = len(start), start.copy(), []
+    for _ in range(int(np.ceil(3 * np.linalg.norm(goal - start) / step))):
+        d = goal - z
+        if np.linalg.norm(d) <= step:
+            return np.array(path).reshape(len(path), dk)
+        g = svm.gradient(np.concatenate([z, level])[None])[0, :dk]
+        t = d - (d @ g) / max(g @ g, 1e-300) * g
+        if np.linalg.norm(t) < 1e-9:
+            break
+        z = z + step * t / np.linalg.norm(t)
+        for _ in range(_PROJECT_ITER):
+            x = np.concatenate([z, level])[None]
+            f, g = float(svm.decision_function(x)[0]), svm.gradient(x)[0, :dk]
+            if abs(f) <= 1e-9 * scale * np.linalg.norm(g):
+                break
+            z = z - f / max(g @ g, 1e-300) * g
+        else:
+            break
+        path.append(z.copy())
+    return np.empty((0, dk))
 
 
 def _zero_contour(svm, samples: np.ndarray, level: np.ndarray, scale: float,

@@ -89,8 +89,7 @@ def columns(world, b, wanted) -> list[int]:
 CASES = ["case1", "case2", "case3"]
 # Measured on case 3 (10,000 babbling steps, held-out seed 1): accuracy 0.938 hand ->
 # tool (78 training events; cross-validation keeps the paper's kernel) and 0.56 tool ->
-# ball (33 events, 16 held-out samples), and the curves traced through the 5-D hand ->
-# tool and tool -> ball boundaries leave F = 0 by up to 2–3 cm (|F|/|∇F|) between nodes.
+# ball (33 events, 16 held-out samples).
 # With the full schedule (HEAD c1604c4, seeds 0–4, 180–230 tool -> ball events, 115–145
 # hand -> tool) and each seed's boundaries tested on the four others' events: tool -> ball
 # 0.67–0.97 (mean 0.83 per train seed 0.85, 0.78, 0.85, 0.91, 0.77; all choose a rotating
@@ -99,7 +98,14 @@ CASES = ["case1", "case2", "case3"]
 # 1 mm of the L; 10 % of the free samples lie within 1–2 mm of it).
 CASE3_SHORT = pytest.param("case3", marks=pytest.mark.xfail(
     reason="case 3: too few tool contacts in babbling (held-out accuracy 0.94 hand -> "
-           "tool, 0.56 tool -> ball; curves 2–3 cm off F = 0)", strict=True))
+           "tool, 0.56 tool -> ball)", strict=True))
+# Measured (10,000 babbling steps, seed 0): the tool -> ball polyline (dim y^(k) = 3) lies
+# within 0.001 of F = 0 (|F|/|∇F|, 400 points; 0.067 before its chords were subdivided and
+# walked along F = 0), but the hand -> tool contour (dim y^(k) = 2, fit_contour's curve)
+# leaves it by 0.020 at the 13 points (0.041 at 400) between its 9 nodes.
+CASE3_CONTOUR = pytest.param("case3", marks=pytest.mark.xfail(
+    reason="case 3: the hand -> tool contour leaves F = 0 by 0.02 between nodes (the tool "
+           "-> ball polyline: within 0.001)", strict=True))
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -382,7 +388,54 @@ def test_model_selection_and_the_papers_kernel():
     np.testing.assert_array_equal(fixed.levels, auto.levels)
 
 
-@pytest.mark.parametrize("case", ["case1", "case2", CASE3_SHORT])
+@functools.cache
+def case3_schema(seed: int = 0):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return pss.learn(pss.load_problem("case3"), seed=seed, progress=False)
+
+
+def l_tool_distance(tool, ball, legs=(0.7, 0.3), thickness=0.04, radius=0.1):
+    """Signed distance between case 3's L (corner and angle ``tool`` (n, 3): x, y, angle)
+    and the ball at ``ball`` (2,): the ball's centre in the L's frame against its two bars."""
+    c, s = np.cos(tool[:, 2]), np.sin(tool[:, 2])
+    rel = ball - tool[:, :2]
+    local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+    (a, b), t = legs, thickness / 2
+    handle = rounded_box_distance(local, np.array([(t - a) / 2, 0.0]),
+                                  np.array([(a + t) / 2, t]), radius)
+    hook = rounded_box_distance(local, np.array([0.0, (t - b) / 2]),
+                                np.array([t, (b + t) / 2]), radius)
+    return np.minimum(handle, hook)
+
+
+def test_case3_tool_ball_curves_follow_f_and_the_l():
+    """Full schedule: the tool -> ball curves (dim y^(k) = 3, a polyline through the
+    contacts) lie on F = 0 between their nodes, and their nodes on the L touching the ball."""
+    world = pss.load_problem("case3").make_world(seed=0)
+    (b,) = [b for b in case3_schema(0).boundaries if len(b.cause_idx) == 3]
+    tool = columns(world, b, ("tool.x", "tool.y", "tool.angle"))
+    ball = columns(world, b, ("ball.x", "ball.y"))
+    assert len(b.curves) >= 2
+    for curve in b.curves:
+        s = np.linspace(0.0, curve.s_max, 400)
+        x = np.hstack([b.point(s, curve.fixed), np.broadcast_to(curve.fixed, (400, 2))])
+        off = np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)
+        # Measured (seed 0): at the ball's start all 400 points within 0.001 (0.009 with
+        # the 9 projected nodes alone); at the other level 0.985 of them (0.765 before), the
+        # rest on one chord between two pieces of F = 0 (up to 0.34). Seeds 1–4: ≥ 0.98 of
+        # every curve (before: 0.63–0.89 of the worst curve).
+        assert np.mean(off < 0.01) >= 0.95, (curve.fixed, np.mean(off < 0.01))
+        d = l_tool_distance(curve.nodes[:, tool], curve.fixed[[c - 3 for c in ball]])
+        # Measured: ball's start: median 0.0027, max 0.012; other level: median 0.0105, 0.71
+        # of the 51 nodes within 0.02, the worst 0.054 inside the L (F = 0 runs there: with
+        # 9 nodes one node was 0.053 inside). Seeds 1–4: all ≤ 0.027, 3 nodes above 0.02.
+        assert np.median(np.abs(d)) < 0.015, (curve.fixed, np.round(d, 3))
+        assert np.mean(np.abs(d) < 0.02) >= 0.65, (curve.fixed, np.round(d, 3))
+        assert np.abs(d).max() < 0.06, (curve.fixed, np.round(d, 3))
+
+
+@pytest.mark.parametrize("case", ["case1", "case2", CASE3_CONTOUR])
 def test_parameter_inverts_point(case):
     for b in learned(case):
         for curve in b.curves:
