@@ -2,8 +2,16 @@
 
 import os
 
+from hypothesis import settings
+
 # Two OpenBLAS threads on this 2-core machine make small dense factorisations several
 # times slower (measured: 300×300 Cholesky 1.2 ms with one thread, 7 ms with two).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Property tests draw the same examples on every run (a CI run cannot fail on a draw no
+# earlier run saw); HYPOTHESIS_PROFILE=explore draws new ones, to look for failures.
+settings.register_profile("deterministic", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))

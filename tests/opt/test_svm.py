@@ -364,7 +364,8 @@ def csvc_margins(svm, X, y):
     alpha = full_weights(svm, y)
     K = np.exp(-cdist(X, X, "sqeuclidean") / svm.sigma**2)
     F = K @ (y * alpha) + svm.intercept_
-    np.testing.assert_allclose(svm.decision_function(X), F, rtol=1e-12, atol=1e-12)
+    # two sums of the same terms in another order: rounding grows with max |F| (~16)
+    np.testing.assert_allclose(svm.decision_function(X), F, rtol=1e-10, atol=1e-10)
     return alpha, y * F - 1
 
 
