@@ -180,7 +180,7 @@ class Experience:
         ik = kinematics_map(log, hand)
         frames = {chain: frame for index, chain in enumerate(modes.modes)
                   if (frame := contact_frame(log, modes, index)) is not None}
-        episode_start = np.maximum.accumulate(np.where(log.starts, np.arange(len(log)), 0))
+        episode_start = log.episode_start
         onsets = tuple((int(episode_start[tr.t]), tr.t, modes.modes[tr.target])
                        for tr in modes.transitions
                        if len(modes.modes[tr.target]) > len(modes.modes[tr.source]))

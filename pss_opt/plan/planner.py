@@ -374,7 +374,7 @@ class Planner:
             near = reachable.nearest(target.group, target.values)
             if near.distance <= self.extrapolate:  # aim through the nearest region
                 stored = reachable.databases[near.database].points
-                sample = stored[np.argmin(np.linalg.norm(stored - near.point, axis=1))]
+                sample = stored[_nearest(stored, near.point)]
                 found = reachable.find(target.group, sample, method=self.region, y0=y0)
         if not found:
             near = near or reachable.nearest(target.group, target.values)
@@ -674,7 +674,7 @@ class _Run:
         self.path, self.into = None, 0  # path_steps along plan.approach, steps past it
         self.replayed = self._replayable(plan.approach, theta, y)  # Δθ replayed so far
         self.lost = 0  # steps a push through a stuck body has been out of contact
-        self._subgoal_cache = {}  # id(boundary) -> (key, subgoal) of _planned_subgoal
+        self._cache = {}  # (name, id(boundary)) -> (key, value) of _cached
         self._deep = None  # (replans, stage) while Run._deeper goes on into a boundary
 
     @property
@@ -808,6 +808,11 @@ class _Run:
         return y_k
 
     def _pushing_contact(self, boundary) -> np.ndarray | None:
+        """:meth:`_logged_pushing_contact`, cached on what it depends on (the subgoal's key;
+        the target is the run's)."""
+        return self._cached("pushing", boundary, lambda: self._logged_pushing_contact(boundary))
+
+    def _logged_pushing_contact(self, boundary) -> np.ndarray | None:
         """A logged contact that pushed the target body toward its target, carried to where
         the body is now, when the logged pushes from near the planned subgoal took it away
         (None otherwise: the planned subgoal stands).
@@ -839,18 +844,23 @@ class _Run:
         if not good.any() or not near.any() or float(np.mean(along[near])) > 0.0:
             return None
         found = carried[good]
-        return found[int(np.argmin(np.linalg.norm(found - subgoal, axis=1)))]
+        return found[_nearest(found, subgoal)]
 
     def _planned_subgoal(self, boundary) -> np.ndarray:
-        """:meth:`Planner._subgoal` of the stage in force, cached on what it depends on
-        (the boundary, s†, the level and the effect's y^(ℓ), still while it is not pushed)."""
+        """:meth:`Planner._subgoal` of the stage in force, cached on what it depends on."""
+        return self._cached("subgoal", boundary, lambda: self.p._subgoal(
+            boundary, self.plan.s[self.stage], self.y, self.plan.levels[self.stage]))
+
+    def _cached(self, name: str, boundary, compute):
+        """``compute()``, recomputed only when the boundary, s†, the level, the target or
+        the effect's y^(ℓ) change (still while the effect is not pushed)."""
         stage = self.stage
-        y_l = self.y[list(boundary.effect_idx)]
-        key = (id(boundary), float(self.plan.s[stage]), self.plan.levels[stage], y_l.tobytes())
-        if self._subgoal_cache.get(id(boundary), (None,))[0] != key:
-            self._subgoal_cache[id(boundary)] = (key, self.p._subgoal(
-                boundary, self.plan.s[stage], self.y, self.plan.levels[stage]))
-        return self._subgoal_cache[id(boundary)][1]
+        key = (id(boundary), float(self.plan.s[stage]), self.plan.levels[stage],
+               self.y[list(boundary.effect_idx)].tobytes(), self.plan.target.values.tobytes())
+        slot = (name, id(boundary))
+        if self._cache.get(slot, (None,))[0] != key:
+            self._cache[slot] = (key, compute())
+        return self._cache[slot][1]
 
     def _grip_step(self, step: np.ndarray, tip: list[int], next_mode: int | None
                    ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -986,13 +996,11 @@ class _Run:
         if distance > (_REACH if latched else _DEEPER * p.gamma):
             return None
         b = p._boundary(self.mode, next_mode)
-        x = self.y[list(b.x_idx)]
-        g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
-        norm = float(np.linalg.norm(g))
-        if not (np.isfinite(norm) and norm > 0.0) or not float(b.value(x)) < 0.0:
+        n = self._normal(b)
+        if n is None or not float(b.value(self.y[list(b.x_idx)])) < 0.0:
             return None
         self._deep = key
-        return -p.gamma * g / norm
+        return -p.gamma * n
 
     def _slide(self, next_mode, position, goal) -> np.ndarray | None:
         """After a step that moved nothing, γ along the level set of F through the tip,
@@ -1011,8 +1019,7 @@ class _Run:
         if not len(b.curves):
             return None
         route = self._route(b)
-        i_now = int(np.argmin(np.linalg.norm(route - position, axis=1)))
-        i_goal = int(np.argmin(np.linalg.norm(route - goal, axis=1)))
+        i_now, i_goal = _nearest(route, position), _nearest(route, goal)
         if i_now == i_goal:
             return None
         found = self._level_set(b, route[i_now + int(np.sign(i_goal - i_now))] - route[i_now])
@@ -1022,16 +1029,20 @@ class _Run:
         angle = min(self.stalls, _SLIDE_TURNS) * np.pi / (2 * _SLIDE_TURNS)
         return self.p.gamma * (np.cos(angle) * tangent + np.sin(angle) * n)
 
+    def _normal(self, b) -> np.ndarray | None:
+        """The unit ∇_k F of ``b`` at the bodies' configuration now; None where it
+        overflows or vanishes."""
+        g = np.asarray(b.gradient(self.y[list(b.x_idx)]), float)[:len(b.cause_idx)]
+        norm = float(np.linalg.norm(g))
+        return g / norm if np.isfinite(norm) and norm > 0.0 else None
+
     def _level_set(self, b, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The unit part of ``direction`` along the level set of ``b``'s F through the tip
         (``direction`` minus its part along ∇_k F) and the unit ∇_k F; None where ∇_k F
         overflows or vanishes, or ``direction`` is along it."""
-        x = self.y[list(b.x_idx)]
-        g = np.asarray(b.gradient(x), float)[:len(b.cause_idx)]
-        norm = float(np.linalg.norm(g))
-        if not (np.isfinite(norm) and norm > 0.0):
+        n = self._normal(b)
+        if n is None:
             return None
-        n = g / norm
         tangent = direction - float(direction @ n) * n
         length = float(np.linalg.norm(tangent))
         return None if length == 0.0 else (tangent / length, n)
@@ -1041,8 +1052,7 @@ class _Run:
         current level (:meth:`Planner._transport`): where the bodies are now, the curve
         of their own level may cover only the part of the boundary seen there."""
         route = self._route(b)
-        i_now = int(np.argmin(np.linalg.norm(route - position, axis=1)))
-        i_goal = int(np.argmin(np.linalg.norm(route - goal, axis=1)))
+        i_now, i_goal = _nearest(route, position), _nearest(route, goal)
         if i_now == i_goal:
             beyond = self._beyond(b, rows, route, i_goal, step, position, goal)
             if beyond is not None:
@@ -1174,9 +1184,12 @@ class _Run:
         self.stage = max(fits) if fits else 0
 
     def _nearest_waypoint(self) -> int:
-        hand = list(self.p.schema.modes.groups[0])
-        return int(np.argmin(np.linalg.norm(self.plan.approach.waypoints - self.y[hand],
-                                             axis=1)))
+        return _nearest(self.plan.approach.waypoints, self.y[list(self.p.schema.modes.groups[0])])
+
+
+def _nearest(points: np.ndarray, point: np.ndarray) -> int:
+    """Index of the row of ``points`` nearest to ``point``."""
+    return int(np.argmin(np.linalg.norm(points - point, axis=1)))
 
 
 def _frozen(x, dtype=float) -> np.ndarray:
