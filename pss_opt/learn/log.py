@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..opt._base import frozen
 
 __all__ = ["ExplorationLog", "path_steps", "waypoints"]
 
@@ -33,9 +34,7 @@ class ExplorationLog:
 
     def __post_init__(self):
         for name in ("theta", "action", "y", "starts", "stage"):
-            arr = np.array(getattr(self, name))
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            object.__setattr__(self, name, frozen(getattr(self, name)))
 
     def __len__(self) -> int:
         return len(self.y)

@@ -62,7 +62,7 @@ import scipy.linalg
 from scipy.spatial import cKDTree
 
 from ..errors import InvalidInputError, SolverError, UnknownNameError
-from ..opt._base import as_finite_array, get_backend
+from ..opt._base import as_finite_array, frozen, get_backend
 from ..opt.ellipsoid import Ellipsoid, PaperParams, min_volume_ellipsoid
 from .log import ExplorationLog
 from .modes import ModeStructure
@@ -673,7 +673,7 @@ def _discretise(Y, modes: ModeStructure, by_pair, n_s: int):
                 s_range[b] = np.asarray(s_range_of(levels[b]), dtype=float).reshape(2)
             else:
                 s_range[b] = s[level == b].min(), s[level == b].max()
-        grid = BoundaryBins(*pair, effect, _frozen(levels), _frozen(s_range), n_s)
+        grid = BoundaryBins(*pair, effect, frozen(levels, float), frozen(s_range, float), n_s)
         bins[pair] = grid
         contacts.update({int(tt): _Contact(int(tt), int(bb), int(aa), float(ss))
                          for tt, bb, aa, ss in zip(t, level, grid.bin(level, s), s,
@@ -740,10 +740,11 @@ def _databases(Y, modes: ModeStructure, segments, bins, radius: float) -> list[D
         pairs = list(zip(tau[:-1], tau[1:], strict=True))
         s_bar = [float(bins[p].centre(b, a)) for p, b, a in zip(pairs, levels, bin_idx,
                                                               strict=True)]
-        y_bar = tuple(_frozen(bins[p].levels[b]) for p, b in zip(pairs, levels, strict=True))
+        y_bar = tuple(frozen(bins[p].levels[b], float) for p, b in zip(pairs, levels, strict=True))
         s_mean = np.mean(begins[key], axis=0) if pairs else np.zeros(0)
-        out.append(Database(tau, group, levels, bin_idx, y_bar, _frozen(s_bar),
-                            _frozen(s_mean), _frozen(points), int(idx.size), len(begins[key])))
+        out.append(Database(tau, group, levels, bin_idx, y_bar, frozen(s_bar, float),
+                            frozen(s_mean, float), frozen(points, float), int(idx.size),
+                            len(begins[key])))
     return out
 
 
@@ -813,14 +814,10 @@ def _families(databases, bins, min_samples: int, regularize, solver) -> list[Ell
         prefix_s = (np.array([databases[i].s[:-1] for i in which]).T @ weights / weights.sum()
                     if len(tau) > 2 else np.zeros(0))
         out.append(EllipsoidFamily(tau, databases[which[0]].group, levels, prefix,
-                                   _frozen(prefix_s), tuple(which), _frozen(s),
-                                   tuple(ellipsoids), _frozen(phi), _frozen(slope),
-                                   _frozen(intercept),
-                                   _frozen([min(lo, s.min()), max(hi, s.max())])))
+                                   frozen(prefix_s, float), tuple(which), frozen(s, float),
+                                   tuple(ellipsoids), frozen(phi, float), frozen(slope, float),
+                                   frozen(intercept, float),
+                                   frozen([min(lo, s.min()), max(hi, s.max())], float)))
     return out
 
 
-def _frozen(x) -> np.ndarray:
-    arr = np.array(x, dtype=float)
-    arr.setflags(write=False)
-    return arr

@@ -133,6 +133,14 @@ def get_backend(problem: str, solver: str) -> Backend:
     return backend
 
 
+def frozen(x, dtype=None) -> np.ndarray:
+    """A read-only copy of ``x`` (``dtype`` None: x's own), for the fields of frozen results:
+    the caller may reuse its buffers, and nobody can edit a result in place."""
+    arr = np.array(x, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
 def as_finite_array(x, name: str, *, ndim: int | None = None, shape: tuple | None = None,
                     min_rows: int = 0) -> np.ndarray:
     """``x`` as a float array, or :class:`InvalidInputError` saying what is wrong."""

@@ -42,6 +42,7 @@ from ._base import (
     Status,
     as_finite_array,
     check_status,
+    frozen,
     get_backend,
     register,
 )
@@ -52,10 +53,6 @@ __all__ = ["BoundaryRows", "Step", "keep_step"]
 ACTIVE_TOL = 1e-6  # a row counts as active when its slack is below this
 
 
-def _frozen(x: np.ndarray) -> np.ndarray:
-    x = np.array(x, dtype=x.dtype)  # own copy: the caller may reuse its buffers
-    x.flags.writeable = False
-    return x
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +96,7 @@ class BoundaryRows:
             raise InvalidInputError(f"index must be {r} integers, got {index!r}")
         for name, arr in (("values", values), ("gradients", gradients),
                           ("margins", margins), ("index", index)):
-            object.__setattr__(self, name, _frozen(arr))
+            object.__setattr__(self, name, frozen(arr))
 
     @classmethod
     def empty(cls, n: int) -> BoundaryRows:

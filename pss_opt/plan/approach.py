@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..learn.log import waypoints
-from ..opt._base import as_finite_array
+from ..opt._base import as_finite_array, frozen
 
 __all__ = ["RecordedApproach", "recorded_approach"]
 
@@ -73,9 +73,7 @@ class RecordedApproach:
 
     def __post_init__(self):
         for name in ("waypoints", "heading", "theta", "actions", "states"):
-            arr = np.array(getattr(self, name), dtype=float)
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            object.__setattr__(self, name, frozen(getattr(self, name), float))
 
 
 def recorded_approach(log, modes, y: np.ndarray, mode: int, target: np.ndarray, *,

@@ -110,7 +110,7 @@ from ..errors import InvalidInputError, SolverError, UnknownNameError, Unreachab
 from ..learn.log import path_steps
 from ..learn.motion_map import contact_frame
 from ..opt import BoundaryRows, keep_step
-from ..opt._base import as_finite_array
+from ..opt._base import as_finite_array, frozen
 from .approach import RecordedApproach, recorded_approach
 from .query import Target, resolve_target
 
@@ -397,7 +397,7 @@ class Planner:
         levels = tuple(int(b) for b in best.levels)[:len(sequence) - 1]
         region, margin = ("extrapolated", -near.distance) if near is not None else \
             (best.kind.value, float(best.margin))
-        return Plan(target, sequence[-1], sequence, _frozen(s), levels,
+        return Plan(target, sequence[-1], sequence, frozen(s, float), levels,
                     self._subgoals(sequence, s, levels, y0), region, margin,
                     self._subgoal_indices(sequence))
 
@@ -425,7 +425,7 @@ class Planner:
             s = 0.5 * boundary.curve_for(y0[list(boundary.effect_idx)]).s_max \
                 if len(boundary.curves) else 0.0
         subgoal = self._subgoal(boundary, s, y0, level)
-        before = self._plan(y0, Target(boundary.cause, boundary.cause_idx, _frozen(subgoal)))
+        before = self._plan(y0, Target(boundary.cause, boundary.cause_idx, frozen(subgoal, float)))
         sequence = before.sequence + (boundary.target,)
         if before.sequence[-1] != boundary.source:
             raise UnreachableTargetError(
@@ -433,9 +433,9 @@ class Planner:
                 f"contact {np.round(subgoal, 4).tolist()} ends in mode "
                 f"{before.sequence[-1]}, not in mode {boundary.source}")
         s_all = np.append(before.s, s)
-        return Plan(target, boundary.target, sequence, _frozen(s_all), before.levels + (level,),
-                    before.subgoals + (_frozen(subgoal),), "chained", float("nan"),
-                    self._subgoal_indices(sequence))
+        return Plan(target, boundary.target, sequence, frozen(s_all, float),
+                    before.levels + (level,), before.subgoals + (frozen(subgoal, float),),
+                    "chained", float("nan"), self._subgoal_indices(sequence))
 
     def _boundary(self, source: int, target: int):
         for b in self.schema.boundaries:
@@ -450,7 +450,7 @@ class Planner:
 
     def _subgoals(self, sequence, s, levels, y) -> tuple[np.ndarray, ...]:
         pairs = zip(sequence[:-1], sequence[1:])
-        return tuple(_frozen(self._subgoal(self._boundary(i, j), float(s_e), y, b))
+        return tuple(frozen(self._subgoal(self._boundary(i, j), float(s_e), y, b), float)
                      for (i, j), s_e, b in zip(pairs, s, levels))
 
     def _subgoal(self, boundary, s: float, y: np.ndarray, level: int = -1) -> np.ndarray:
@@ -558,8 +558,8 @@ class Planner:
         error = goal.error(run.y)
         modes = tuple(int(m) for n, m in enumerate(run.visited)
                       if n == 0 or m != run.visited[n - 1])
-        trajectory = Trajectory(*(_frozen(np.array(a)) for a in (run.thetas, run.ys)),
-                                _frozen(run.mode_log, dtype=int))
+        trajectory = Trajectory(*(frozen(a, float) for a in (run.thetas, run.ys)),
+                                frozen(run.mode_log, dtype=int))
         return Result(bool(error < eps_d), error, len(run.ys) - 1, modes, trajectory,
                       run.plan, run.replans, run.fallbacks, run.unplanned, plan_seconds,
                       time.perf_counter() - clock, tuple(run.keep_calls))
@@ -1191,8 +1191,3 @@ def _nearest(points: np.ndarray, point: np.ndarray) -> int:
     """Index of the row of ``points`` nearest to ``point``."""
     return int(np.argmin(np.linalg.norm(points - point, axis=1)))
 
-
-def _frozen(x, dtype=float) -> np.ndarray:
-    arr = np.array(x, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
