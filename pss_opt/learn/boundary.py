@@ -68,26 +68,104 @@ Decisions where the paper is silent:
   (seeds 0–3 choose the tool's angle and corner; seed 4 has 17 events and keeps the
   paper's kernel). With the present exploration (HEAD c1604c4, 180–230 events), the same
   test gives 0.85, 0.78, 0.85, 0.91, 0.77 (all five choose a rotating frame; per test
-  seed 0.67–0.97). The cap is the data: a classifier that knows the L's true shape and
-  calls a sample in contact when the ball lies within 1 mm of it gets 0.92–0.97 per seed
-  (within 3 mm: 0.79–0.92), because 10 % of the free samples lie within 1–2 mm of
-  contact, below any kernel width the events support. What did not help: w = 0.3 or 0.1
+  seed 0.67–0.97). That is not the cap of the samples: a classifier that knows the L's
+  true shape and calls a sample in contact when the ball lies within 0.1 mm of it gets
+  0.97–0.99 per seed (within 1 mm: 0.92–0.97, so the free samples within 0.1–1 mm of
+  contact are only 2–5 %). The kernel fitted on B_ij alone is short on coverage: each
+  seed touches other faces of the L, and the held-out free samples it calls in contact
+  lie 1–12 mm off the L and 2–4 cm from every free sample the training seed logged, while
+  its sustained pushes lie within 1 mm of most held-out contacts.
+
+  So a chosen rotating frame is fitted on more of what the log holds (an extension of
+  Eq. 3.8; :func:`_surface_samples`, arrays only). Every sample t in mode j whose next
+  step is in mode j too (the cause still pushes the effect, so at t they touch; case 3:
+  1,400–2,600 per seed, 99 % on the L, all within 1.5 mm of it) is a −1 sample,
+  at most one per grid cell of 0.05 × the data scale of u in the rotated block (so
+  replays of one contact count once; 120–210 kept); and a pushed body moves along the
+  contact normal (case 3: cos ≥ 0.95 to the true normal for 95 % of the steps), so each
+  gets a free twin (+1), the effect moved 0.005 × the data scale (≈ 1 mm) further along
+  its own step into t, and inner twins (−1) 0.2, 0.4, …, 1.0 × the data scale inward
+  along it while no logged sample lies within 0.1 × the data scale of the way in (the
+  effect never enters the cause, so a logged sample there means the way left the body).
+  σ_s is 0.8 × the data scale of u and w is 0.3 × the selected w. Without the inner
+  twins F is positive again deep inside the L, more than 2σ_s from every sample, where
+  the bias wins, and curves ran through those islands. Measured (full schedule, seeds
+  0–4, HEAD 0be391a's logs refitted; each seed's F tested on the four other seeds'
+  B_ij): tool → ball per train seed 0.85, 0.78, 0.85, 0.91, 0.77 → 0.94, 0.88, 0.95,
+  0.92, 0.85 (mean 0.831 → 0.905, worst pair 0.67 → 0.78); the errors left are free
+  samples within 1–2 mm of the L and contacts on faces the training seed never touched
+  (seed 4 never pushed with the handle's top, where a third of seed 3's after samples
+  lie, 9–16 cm from its contacts). The curves' nodes lie 0.5–1.7 mm from the L at the
+  median (was 0.8–10.5 mm) and within 5 mm at every level but one node (seed 4's first
+  level, 3.5 cm); seed 0's second level had 27 of 51 nodes 1–5.4 cm inside the L.
+  fit_boundaries takes 0.2–0.7 s longer per seed (1,000–1,600 samples with B_ij and
+  350–710 inner twins, 450–690 support vectors; the working set keeps the QPs small).
+  What did not help: the free samples of mode i near contacts as more +1 samples
+  (within 3 cm of a contact in u: 0.831 → 0.835), adding those F misclassifies and
+  refitting (0.841); without inner twins, twins 2, 5 or 10 mm out (0.921, 0.89, 0.87
+  with σ_s at 0.3, 1, 1 × the data scale) or 0.5 mm (0.925), ν = 100 or 10⁴ (−1
+  point), a dedupe cell of 0.1 × the data scale (−2 points), all mode-j samples rather
+  than sustained ones (0.866 against 0.894). σ_s decides more than accuracy, through
+  the curves' s (the reachable regions bin and fit over it,
+  :mod:`pss_opt.learn.reachable`): at 0.5 × 0.929, but seed 0's ellipsoid regions
+  hold 0.86 of seed 3's ball positions (HEAD 0.913, 0.8 ×: 0.912; 0.7 ×: 0.867; the
+  test in tests/learn/test_learn.py asks 0.9); at 0.3 × 0.929 with islands
+  and folds of F = 0 that the curves follow (14–81 nodes > 1 cm off on seeds 1–4); at
+  0.3 × and 1 × (0.883) seed 2's raw region ends 0.107 from the tool-to-near target
+  (HEAD 0.072, within the planner's 0.1: tool-to-near 8/10 → 7/10). A cell of 0.03 ×
+  (0.879 at 1 ×) and w kept at the selected 0.01 (0.894 at 1 ×) gave no more.
+  What did not help before (kernel on B_ij alone): w = 0.3 or 0.1
   (0.65, 0.72 mean against 0.79 with the true frame), σ_s at ½ or 2 × the data scale of u
   (again at HEAD c1604c4 with the true frame: σ_s at 1, ½, 0.3, 0.2 × the data scale give
   0.83, 0.79, 0.76, 0.74, though CV rises by 1–4 points: events replayed from one onset
-  repeat across folds), training on sure contacts only (0.78 against 0.79); the cap is the
-  samples themselves (a free sample ~1 cm from contact, one-step contacts off the
-  surface). The hand's boundaries (dim y^(k) = 2) have no rotating candidates, so cases 1
-  and 2 are unchanged. For a point touching a posed body (case 3's hand → tool) the
-  effect's own frame, u = [R(−ε y^(ℓ)_a)(y^(k) − (y^(ℓ)_p, y^(ℓ)_q)); w y^(ℓ)], was tried
-  the same way (full schedule, seeds 0–4 as above): 0.86 with the true frame against
-  0.88 for the kernel on x, and CV never chose it by the margin (without it, seed 3 chose
-  one and fell 0.82 → 0.78). The after samples lie on the pivoted tool's outline, where
-  in raw coordinates they lie 0–3 cm inside the L at rest, and half the free samples are
-  within 3–5 mm of it. A large weight on y^(ℓ) (u = [y^(k); w y^(ℓ)], w = 10, 30, 100:
-  0.94, 0.97, 0.97) separates by the tool alone, at rest before every grasp and pivoted
-  after it, but then F has no zero at the rest pose (w = 30: the only level's curve is
-  lost) or its curve runs 6–19 cm off the contacts (w = 5–10), so it is no candidate.
+  repeat across folds), training on sure contacts only (0.78 against 0.79). The chosen
+  (a, p, q, ε) is the tool's true angle and corner on every seed (seed 0's (1, 2, 0, −1)
+  is the true frame with its axes swapped, ε = −1 for the swap). The hand's boundaries
+  (dim y^(k) = 2) have no rotating candidates, so cases 1
+  and 2 are unchanged.
+- The effect's own frame (a point touching a posed body, dim y^(k) = 2 < dim y^(ℓ), e.g.
+  case 3's hand → L tool; never in cases 1 and 2, which stay bit-identical):
+
+      u = [R(−ε y^(ℓ)_a) (y^(k) − (y^(ℓ)_p, y^(ℓ)_q));  w y^(ℓ)],  w = 0.3,
+
+  the cause in the body's frame, where the body's surface is one fixed shape. The after
+  sample lies on the body's outline *as moved in the onset step* (the L pivots by up to
+  0.05 rad), 0–3 cm inside the L at rest in raw coordinates, so the paper's kernel on x
+  puts F = 0 at the rest level between the two and its curve nodes 9–29 mm (median per
+  seed, max 0.021–0.10) off the L at rest inflated by the hand's radius. (a, p, q, ε) is
+  not chosen by CV (on case 3 the tool barely moves between a sample pair, so every
+  pairing of origin and cause coordinates classifies alike: seed 3 chose hand.y − tool.x,
+  its nodes up to 0.18 off) but from the motion: the candidate in which the cause moves
+  least relative to the body over the logged steps of sustained contact, mean ‖Δu_k‖²
+  (the contact point stays on the body, it does not swing with a wrong angle or origin);
+  it picks the true frame on seeds 0–4. This frame replaces the other kernels outright
+  (``cv_accuracy`` still reports its CV): within one seed CV prefers the kernel on x,
+  which also separates by the tool's pose (at rest before, pivoted after), the cue that
+  leaves its curve off the L. Its σ_s is the data scale of u. The curve samples are
+  carried to the level *rigidly* (:meth:`ContactFrameSVM.carry`: the inverse motion of
+  the body's frame, not D), so they land on the outline at the level, and at a level u_k
+  is a rigid motion of y^(k): the slice is again an isotropic Gaussian expansion on x for
+  the contour solver. :meth:`ModeBoundary.curve_for` carries curves the same way (the
+  exploration log does not depend on it). Measured (full schedule,
+  HEAD 0be391a's schemas refit, seeds 0–4): curve nodes off the L at rest inflated by
+  0.01, median 2–12 mm (before 9–29), max 0.009, 0.027, 0.019, 0.017, 0.012 (before
+  0.021, 0.033, 0.034, 0.097, 0.100); held out as above, per train seed 0.91, 0.83, 0.90,
+  0.80, 0.85, mean 0.856, per test seed 0.73–0.97 (before 0.94, 0.89, 0.88, 0.82, 0.82,
+  mean 0.871, 0.80–0.98; a shape oracle 0.98–0.99); case 3's planning bench (10 seeds) is
+  unchanged, tool-to-near and tool-to-far 8/10 each. Where the nodes still leave the L,
+  F = 0 rounds the inner corner or crosses the 6 cm thick handle between faces the seed
+  touched (σ_s = 0.14–0.29). The held-out
+  misses are free samples 2–5 mm off the surface (the training seed's nearest free
+  samples lie further off, up to 9 mm at its 25 % quantile) and contacts on faces the
+  training seed never touched (hook end, handle end). What did not help: w = 0.01 (mean
+  0.858; one node 0.15 off on seed 2), 0.5, 1 (0.863, 0.875, nodes up to 0.05 off: the
+  before samples all have the tool at rest and the after samples pivoted, so a large w
+  separates by the tool's pose, the old kernel's cue), CV between w = 0.3 and 1 (0.868),
+  at w = 0.01: σ_s at ½ or 0.7 × the data scale (0.81, 0.85), free samples logged within
+  3–10 cm of the contacts as extra +1 samples (±0.2 points at the data scale; +2 points
+  at σ_s = 0.1, still 0.86), an offset of F's zero toward the contact samples (±2 points). A
+  large weight on y^(ℓ) in x (u = [y^(k); w y^(ℓ)], w = 10–100: 0.94–0.97) separates by
+  the tool alone and its F has no zero at the rest pose or runs 6–19 cm off the contacts.
 - Model selection by ``folds``-fold cross-validation on B_ij itself, folds by event index
   (event e in fold e mod ``folds``; both samples of an event in one fold). Candidates:
   the paper's kernel on x with σ_s = sqrt(tr Cov(B_ij)) (the data scale, the RMS
@@ -95,8 +173,8 @@ Decisions where the paper is silent:
   which is the default, and the contact frame with σ_s = the data scale of u. The
   default is kept unless the other classifies more of the held-out folds' samples by
   more than one paired standard error, sqrt(#samples the two classify differently) /
-  #samples: on few events CV is noise (case 3's hand → tool, ~70 events, keeps the
-  default; boundaries of fewer than 15 events are not selected on). Measured with
+  #samples: on few events CV is noise (boundaries of fewer than 15 events are not
+  selected on; a point touching a posed body uses the effect's frame, see above). Measured with
   20,000 babbling steps, trained on one seed and tested on the onsets of three others
   (with the t − 2 rule): case 1 hand → box 0.91 → 0.93–0.95, case 2 hand → ball
   0.94 → 0.95–0.96 (test seed 1: 0.97 and 0.96). What did not help: a smaller σ_s on x
@@ -157,10 +235,13 @@ Decisions where the paper is silent:
     (node k m is the old node k), and chords still off F = 0 are walked along it
     (tangent steps of ≤ 0.02 x the data scale, each projected back; a chord between two
     pieces of F = 0 that no walk joins is kept). Then ≥ 0.98 of every curve is within
-    0.01 (the rest: one chord between pieces of F = 0 on seeds 0, 2, 3), fit_boundaries
+    0.01 (the rest: one chord between pieces of F = 0 on seeds 0, 2, 3; with the rotating
+    frame's surface samples below ≥ 0.97, seed 4's first level 0.945), fit_boundaries
     takes 0.06–0.18 s longer, and the planner's case 3 runs are unchanged (seeds 0–4). The nodes
-    lie where F = 0 does: on seeds 1–4 within 0.027 of the L touching the ball (median
-    2–4 mm), on seed 0 up to 0.054 inside it at one level (with 9 nodes: 0.053).
+    lie where F = 0 does: with F fitted on B_ij alone, on seeds 1–4 within 0.027 of the L
+    touching the ball (median 2–4 mm), on seed 0 up to 0.054 inside it at one level; with
+    the rotating frame's surface samples (above) 0.5–1.7 mm at the median, within 5 mm
+    but one node (0.035).
 
   Curves start at the end whose coordinates have the smaller sum, a rule that does not
   depend on the order of the observation variables. Under a contact frame a level's
@@ -192,7 +273,16 @@ _GRID = 120  # grid points per axis for tracing F = 0 (the contour solver refine
 _CANDIDATES = ((False, 1.0, 1.0), (True, 0.3, 1.0))
 # Rotating-frame candidates (w, σ_s / data scale of u), tried for every (a, p, q, ε)
 _ROTATING = ((0.01, 1.0),)
+# The effect's own rotating frame for a point touching a posed body (w, σ_s / data scale of u)
+_EFFECT = ((0.3, 1.0),)
 _SCREEN_EVENTS, _SCREEN_KEEP = 80, 4  # rotating frames: screened on 80 events, best 4 kept
+# A chosen rotating frame is fitted on B_ij plus the sustained contacts (one per grid cell of
+# this x the data scale of u), each with a free twin this x the data scale outward along the
+# effect's step, with σ_s this x the data scale of u (see the module notes) ...
+_SURFACE_CELL, _SURFACE_OFFSET, _SURFACE_SIGMA = 0.05, 0.005, 0.8
+# ... and inner twins these x the data scale inward, while no logged sample lies within this x
+# the data scale of the way in; w is this x the selected w
+_SURFACE_DEPTH, _SURFACE_TUBE, _SURFACE_WEIGHT = (0.2, 0.4, 0.6, 0.8, 1.0), 0.1, 0.3
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
@@ -313,6 +403,10 @@ class ContactFrameSVM:
     rotation : tuple (a, p, q, ε) of int, optional
         A rotating frame: indices into y^(k) of the angle and of the frame origin, and
         the angle's sense ε = ±1.
+    effect_rotation : tuple (a, p, q, ε) of int, optional
+        The effect's own rotating frame (dim k = 2 < dim ℓ, a point touching a posed body):
+        u = [R(−ε y^(ℓ)_a) (y^(k) − (y^(ℓ)_p, y^(ℓ)_q)); w y^(ℓ)], indices into y^(ℓ); D is
+        then D_0p = D_1q = 1 (curves are carried rigidly: :meth:`carry`).
     """
 
     svm: KernelSVM = field(repr=False)
@@ -320,6 +414,7 @@ class ContactFrameSVM:
     weight: float = 1.0
     cv_accuracy: float = float("nan")
     rotation: tuple[int, int, int, int] | None = None
+    effect_rotation: tuple[int, int, int, int] | None = None
 
     def __post_init__(self):
         shift = np.array(self.shift, dtype=float)
@@ -340,6 +435,20 @@ class ContactFrameSVM:
                 raise InvalidInputError("under a rotation the shift must be the translation "
                                         f"D[p, 0] = D[q, 1] = 1 for (a, p, q, sense) = {rot}")
             object.__setattr__(self, "rotation", rot)
+        if self.effect_rotation is not None:
+            dk, dl = shift.shape
+            rot = tuple(int(r) for r in np.ravel(self.effect_rotation))
+            if self.rotation is not None or dk != 2 or len(rot) != 4 or len(set(rot[:3])) != 3 \
+                    or not all(0 <= r < dl for r in rot[:3]) or rot[3] not in (1, -1):
+                raise InvalidInputError(f"effect_rotation must be (a, p, q, sense): 3 distinct "
+                                        f"indices into y^(l) (dim {dl}) and sense +1 or -1, with "
+                                        f"dim k = 2 and no rotation; got {self.effect_rotation!r}"
+                                        f" with dim k = {dk}")
+            if not np.array_equal(shift, _translation(dl, rot).T):
+                raise InvalidInputError("under an effect rotation the shift must be the "
+                                        f"translation D[0, p] = D[1, q] = 1 for (a, p, q, sense)"
+                                        f" = {rot}")
+            object.__setattr__(self, "effect_rotation", rot)
         shift.setflags(write=False)
         object.__setattr__(self, "shift", shift)
         object.__setattr__(self, "weight", float(self.weight))
@@ -347,6 +456,7 @@ class ContactFrameSVM:
 
     def __repr__(self) -> str:
         frame = ("rotating" if self.rotation is not None
+                 else "effect" if self.effect_rotation is not None
                  else "contact" if self.uses_frame else "raw")
         return (f"ContactFrameSVM(frame={frame}, "
                 f"weight={self.weight:g}, sigma={self.sigma:g}, nu={self.nu:g}, "
@@ -375,12 +485,20 @@ class ContactFrameSVM:
     @property
     def uses_frame(self) -> bool:
         """Whether u differs from x (a contact frame or a weight)."""
-        return bool(self.rotation is not None or np.any(self.shift != 0) or self.weight != 1.0)
+        return bool(self.rotation is not None or self.effect_rotation is not None
+                    or np.any(self.shift != 0) or self.weight != 1.0)
+
+    @property
+    def _rot(self):
+        """The rotating frame for :func:`_to_u`: the cause's, the effect's (tagged), or None."""
+        if self.effect_rotation is not None:
+            return _Effect(self.effect_rotation)
+        return self.rotation
 
     @property
     def transform_matrix(self) -> np.ndarray:
         """T, shape (d, d): u = T x (a linear frame only; see :meth:`jacobian`)."""
-        if self.rotation is not None:
+        if self._rot is not None:
             raise InvalidInputError("a rotating frame is not linear: use jacobian(x) for "
                                     "∂u/∂x at a point")
         dk, dl = self.shift.shape
@@ -392,16 +510,16 @@ class ContactFrameSVM:
     def transform(self, X) -> np.ndarray:
         """u = T x for each row of ``X`` (n, d) or (d,)."""
         points, single = self.svm._points(X)  # x and u have the same dimension
-        u = _to_u(points, self.shift, self.weight, self.rotation)
+        u = _to_u(points, self.shift, self.weight, self._rot)
         return u[0] if single else u
 
     def jacobian(self, X) -> np.ndarray:
         """∂u/∂x at each row of ``X``: (n, d, d) or (d, d) (T for a linear frame)."""
         points, single = self.svm._points(X)
-        if self.rotation is None:
+        if self._rot is None:
             J = np.broadcast_to(self.transform_matrix, (len(points),) + (points.shape[1],) * 2)
         else:
-            J = _rotation_jacobian(points, self.shift.shape[0], self.weight, self.rotation)
+            J = _rotation_jacobian(points, self.shift.shape[0], self.weight, self._rot)
         return J[0] if single else J
 
     def decision_function(self, X) -> np.ndarray | float:
@@ -410,7 +528,7 @@ class ContactFrameSVM:
 
     def gradient(self, X) -> np.ndarray:
         """∂F_ij/∂x = (∂u/∂x)ᵀ ∂F_u/∂u at each row of ``X``: (n, d) or (d,)."""
-        if self.rotation is None:
+        if self._rot is None:
             return self.svm.gradient(self.transform(X)) @ self.transform_matrix
         return np.einsum("...i,...ij->...j", self.svm.gradient(self.transform(X)),
                          self.jacobian(X))
@@ -426,8 +544,14 @@ class ContactFrameSVM:
         if not isinstance(x, ca.SX | ca.MX | ca.DM) or x.shape != (self.n_features_in_, 1):
             raise InvalidInputError(f"x must be a CasADi column of shape "
                                     f"({self.n_features_in_}, 1), got {getattr(x, 'shape', x)}")
-        if self.rotation is None:
+        if self._rot is None:
             return self.svm.casadi_expr(ca.mtimes(ca.DM(self.transform_matrix), x))
+        if self.effect_rotation is not None:
+            (a, p, q, sense), (dk, dl) = self.effect_rotation, self.shift.shape
+            c, s = ca.cos(x[dk + a]), sense * ca.sin(x[dk + a])
+            d0, d1 = x[0] - x[dk + p], x[1] - x[dk + q]
+            return self.svm.casadi_expr(ca.vertcat(c * d0 + s * d1, -s * d0 + c * d1,
+                                                   *[self.weight * x[dk + r] for r in range(dl)]))
         dk, (a, p, q, sense) = self.shift.shape[0], self.rotation
         c, s = ca.cos(x[a]), sense * ca.sin(x[a])
         d0, d1 = x[dk] - x[p], x[dk + 1] - x[q]
@@ -451,6 +575,14 @@ class ContactFrameSVM:
         level = as_finite_array(level, "level", ndim=1, shape=(dl,))
         sv = self.svm.support_vectors_
         damp = np.exp(-np.sum((self.weight * level - sv[:, dk:]) ** 2, axis=1) / self.sigma**2)
+        if self.effect_rotation is not None:  # at a fixed y^(ℓ), u_k is a rigid motion of y^(k)
+            a, p, q, sense = self.effect_rotation
+            c, s = np.cos(level[a]), sense * np.sin(level[a])
+            vectors = np.hstack([np.column_stack([c * sv[:, 0] - s * sv[:, 1] + level[p],
+                                                  s * sv[:, 0] + c * sv[:, 1] + level[q]]),
+                                 np.broadcast_to(level, (len(sv), dl))])
+            return replace(self.svm, support_vectors_=vectors,
+                           dual_coef_=self.svm.dual_coef_ * damp)
         if self.rotation is not None:
             vectors = np.hstack([sv[:, :dk], np.broadcast_to(self.weight * level, (len(sv), dl))])
             return replace(self, svm=replace(self.svm, support_vectors_=vectors,
@@ -458,6 +590,21 @@ class ContactFrameSVM:
         vectors = np.hstack([sv[:, :dk] + level @ self.shift.T,
                              np.broadcast_to(level, (len(sv), dl))])
         return replace(self.svm, support_vectors_=vectors, dual_coef_=self.svm.dual_coef_ * damp)
+
+    def carry(self, y_k, y_l, to) -> np.ndarray:
+        """Cause points y^(k) (n, dim k) seen with the effect at y^(ℓ) (n, dim ℓ) or (dim ℓ,),
+        moved to where they are relative to the effect at ``to`` (dim ℓ,): y^(k) + D (to − y^(ℓ))
+        under a linear frame, the rigid motion of the effect's frame under an effect rotation
+        (u is unchanged either way, up to the w y^(ℓ) block)."""
+        y_k, y_l = np.asarray(y_k, dtype=float), np.asarray(y_l, dtype=float)
+        if self.effect_rotation is None:
+            return y_k + (to - y_l) @ self.shift.T
+        a, p, q, sense = self.effect_rotation
+        y_l = np.broadcast_to(y_l, y_k.shape[:-1] + (len(to),))
+        turn = sense * (to[a] - y_l[..., a])
+        c, s = np.cos(turn), np.sin(turn)
+        d0, d1 = y_k[..., 0] - y_l[..., p], y_k[..., 1] - y_l[..., q]
+        return np.stack([to[p] + c * d0 - s * d1, to[q] + s * d0 + c * d1], axis=-1)
 
 
 
@@ -545,8 +692,9 @@ class ModeBoundary:
 
         Under a contact frame D (:class:`ContactFrameSVM`) the boundary at y^(ℓ) is the
         one at the level y_(b)^(ℓ) moved by D (y^(ℓ) − y_(b)^(ℓ)) (up to F's weak
-        dependence on w y^(ℓ)), so the curve's nodes are moved by that; ``fixed`` becomes
-        y^(ℓ). At the level itself, or without a frame, the stored curve is returned.
+        dependence on w y^(ℓ)), so the curve's nodes are moved by that (under the effect's
+        own frame, by the body's rigid motion: :meth:`ContactFrameSVM.carry`); ``fixed``
+        becomes y^(ℓ). At the level itself, or without a frame, the stored curve is returned.
         """
         if level is None:
             level = self.level_index(y_l)
@@ -555,6 +703,10 @@ class ModeBoundary:
                                     f"{level!r}")
         curve = self.curves[level]
         y_l = as_finite_array(y_l, "y_l", ndim=1, shape=(len(self.effect_idx),))
+        if getattr(self.svm, "effect_rotation", None) is not None:  # rigidly, with the effect
+            if np.array_equal(y_l, curve.fixed):
+                return curve
+            return replace(curve, nodes=self.svm.carry(curve.nodes, curve.fixed, y_l), fixed=y_l)
         move = self.svm.shift @ (y_l - curve.fixed) if hasattr(self.svm, "shift") else 0.0
         if not np.any(move):
             return curve
@@ -669,6 +821,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         frame = _contact_frame(Y, modes, cause, effect)
         boundaries.append(_fit_one(Y, i, j, cause, effect, modes.groups[cause],
                                    modes.groups[effect], t_free, t_contact, sure, frame,
+                                   mode_of=modes.mode_of,
+                                   effect_frame=_effect_frame(Y, modes, cause, effect),
                                    **options))
     return tuple(boundaries)
 
@@ -722,9 +876,47 @@ def _contact_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
     return polar_gain(Y, steps, k, l).T
 
 
+def _effect_frame(Y: np.ndarray, modes: ModeStructure, cause: int, effect: int
+                  ) -> _Effect | None:
+    """(a, p, q, ε) of the effect's own frame for a point cause touching a posed effect
+    (dim y^(k) = 2 < dim y^(ℓ)): the candidate in which the cause moves least relative to
+    the effect over the logged steps of sustained contact (see the module notes); None
+    with fewer than 10 such steps or for other dimensions."""
+    k, l = list(modes.groups[cause]), list(modes.groups[effect])
+    if len(k) != 2 or len(l) <= 2:
+        return None
+    drives = modes.in_contact(cause, effect)
+    steps = np.flatnonzero(drives[1:] & drives[:-1]) + 1  # contact at t - 1 and t
+    if len(steps) < 10:
+        return None
+    return _steadiest_frame(Y[steps - 1][:, k + l], Y[steps][:, k + l])
+
+
+def _steadiest_frame(x0: np.ndarray, x1: np.ndarray) -> _Effect:
+    """The (a, p, q, ε) whose u_k = R(−ε y^(ℓ)_a)(y^(k) − (y^(ℓ)_p, y^(ℓ)_q)) changes least,
+    mean ‖u_k(x1) − u_k(x0)‖², over step pairs x0 → x1 (rows [y^(k); y^(ℓ)], dim k = 2)."""
+    dl = x0.shape[1] - 2
+    shift = np.zeros((2, dl))
+    best, frame = np.inf, None
+    for a, p, q, sense in [(a, p, q, sense) for p in range(dl) for q in range(dl) if p != q
+                           for a in range(dl) if a not in (p, q) for sense in (1, -1)]:
+        cand = _Effect((a, p, q, sense))
+        moved = np.mean(np.sum((_to_u(x1, shift, 1.0, cand)[:, :2]
+                                - _to_u(x0, shift, 1.0, cand)[:, :2]) ** 2, axis=1))
+        if moved < best:
+            best, frame = moved, cand
+    return frame
+
+
 def _rest(dk: int, rotation: tuple[int, ...]) -> list[int]:
     """The cause coordinates a rotating frame does not use as its origin (a among them)."""
     return [r for r in range(dk) if r not in rotation[1:3]]
+
+
+class _Effect(tuple):
+    """(a, p, q, ε) of the effect's own rotating frame, indices into y^(ℓ) (see :func:`_to_u`)."""
+
+    __slots__ = ()
 
 
 def _translation(dk: int, rotation: tuple[int, ...]) -> np.ndarray:
@@ -738,6 +930,12 @@ def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
           rotation: tuple[int, int, int, int] | None = None) -> np.ndarray:
     """u(x) for rows x = [y^(k); y^(ℓ)] (:class:`ContactFrameSVM`)."""
     dk = shift.shape[0]
+    if isinstance(rotation, _Effect):  # u = [R(−ε y^(ℓ)_a)(y^(k) − (y^(ℓ)_p, y^(ℓ)_q)); w y^(ℓ)]
+        a, p, q, sense = rotation
+        c, s = np.cos(points[..., dk + a]), sense * np.sin(points[..., dk + a])
+        d0, d1 = points[..., 0] - points[..., dk + p], points[..., 1] - points[..., dk + q]
+        return np.concatenate([np.stack([c * d0 + s * d1, -s * d0 + c * d1], axis=-1),
+                               weight * points[..., dk:]], axis=-1)
     if rotation is not None:
         a, p, q, sense = rotation
         c, s = np.cos(points[..., a]), sense * np.sin(points[..., a])
@@ -754,6 +952,17 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
     """∂u/∂x (n, d, d) of the rotating frame at rows ``points`` (n, d)."""
     a, p, q, sense = rotation
     n, d = points.shape
+    if isinstance(rotation, _Effect):
+        a, p, q = dk + a, dk + p, dk + q
+        c, s = np.cos(points[:, a]), sense * np.sin(points[:, a])
+        d0, d1 = points[:, 0] - points[:, p], points[:, 1] - points[:, q]
+        J = np.zeros((n, d, d))
+        J[:, 0, 0], J[:, 0, 1], J[:, 0, p], J[:, 0, q] = c, s, -c, -s
+        J[:, 1, 0], J[:, 1, 1], J[:, 1, p], J[:, 1, q] = -s, c, s, -c
+        J[:, 0, a] += sense * (-s * d0 + c * d1)
+        J[:, 1, a] += sense * (-c * d0 - s * d1)
+        J[:, np.arange(2, d), np.arange(2, d)] = weight
+        return J
     c, s = np.cos(points[:, a]), sense * np.sin(points[:, a])
     d0, d1 = points[:, dk] - points[:, p], points[:, dk + 1] - points[:, q]
     J = np.zeros((n, d, d))
@@ -766,8 +975,56 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
     return J
 
 
+def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int], dk: int,
+                     shift: np.ndarray, weight: float, rotation: tuple, scale_u: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Extra training samples (u, labels) of a rotating frame (see the module notes).
+
+    Every sample t in mode j whose next step is in mode j too (the cause still pushes the
+    effect, so at t they touch), at most one per grid cell of ``_SURFACE_CELL`` x
+    ``scale_u`` in u (the earliest), labelled −1; and for each its free twin, the effect
+    moved ``_SURFACE_OFFSET`` x ``scale_u`` further along its own step into t (a pushed
+    body moves along the contact normal, away from the cause), labelled +1; then inner
+    twins, the effect moved ``_SURFACE_DEPTH`` x ``scale_u`` against that step, labelled −1,
+    as deep as no logged sample (of any mode) lies within ``_SURFACE_TUBE`` x ``scale_u`` of
+    them, one per grid cell. Distances and cells are in the rotated block u[:2].
+    """
+    t = np.flatnonzero(mode_of[1:-1] == j) + 1
+    t = t[mode_of[t + 1] == j]
+    X = Y[t][:, x_idx]
+    step = X[:, dk:] - Y[t - 1][:, x_idx[dk:]]
+    length = np.linalg.norm(step, axis=1)
+    X, step, length = X[length > 0], step[length > 0], length[length > 0]
+    U = _to_u(X, shift, weight, rotation)
+    _, first = np.unique(np.floor(U[:, :2] / (_SURFACE_CELL * scale_u)).astype(np.int64),
+                         axis=0, return_index=True)
+    keep = np.sort(first)
+    normal = step[keep] / length[keep, None]
+    twin = X[keep].copy()
+    twin[:, dk:] += _SURFACE_OFFSET * scale_u * normal
+    inner = [np.empty((0, U.shape[1]))]
+    if _SURFACE_DEPTH:
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(_to_u(Y[:, x_idx], shift, weight, rotation)[:, :2])
+        clear = np.ones(len(keep), dtype=bool)  # no logged sample yet on the way in
+        for depth in _SURFACE_DEPTH:
+            z = X[keep].copy()
+            z[:, dk:] -= depth * scale_u * normal
+            z = _to_u(z, shift, weight, rotation)
+            clear &= tree.query(z[:, :2])[0] > _SURFACE_TUBE * scale_u
+            inner.append(z[clear])
+    inner = np.vstack(inner)
+    _, first = np.unique(np.floor(inner[:, :2] / (_SURFACE_CELL * scale_u)).astype(np.int64),
+                         axis=0, return_index=True)
+    inner = inner[np.sort(first)]
+    return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner]),
+            np.repeat([-1.0, 1.0, -1.0], [len(keep), len(keep), len(inner)]))
+
+
 def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: float, nu: float,
-            solver: str, folds: int) -> tuple[np.ndarray, float, float, float, tuple | None]:
+            solver: str, folds: int, effect_frame: _Effect | None = None
+            ) -> tuple[np.ndarray, float, float, float, tuple | None]:
     """(D, w, σ_s, CV accuracy, rotation) of the chosen candidate (see the module notes)."""
     n, dl = len(before), before.shape[1] - dk
     candidates = [(frame if use_frame else np.zeros((dk, dl)), weight, factor, None)
@@ -787,6 +1044,9 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
                 score.append(-1.0 if correct is None else correct.mean())
             rotating = [rotating[r] for r in np.argsort(score, kind="stable")[::-1][:_SCREEN_KEEP]]
         candidates += rotating
+    if effect_frame is not None:  # a point touching a posed body: the effect's own frame
+        candidates = [(_translation(dl, effect_frame).T, weight, factor, effect_frame)
+                      for weight, factor in _EFFECT]
     chosen, default = None, None
     for candidate in candidates:
         shift, weight, _, rotation = candidate
@@ -836,8 +1096,9 @@ def _cv(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float, n
 
 
 def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, sure, frame, *,
-             sigma, nu, solver, folds, level_width, min_level_events, n_nodes, alpha_ext,
-             alpha_int, contour_solver, strict) -> ModeBoundary:
+             mode_of, effect_frame=None, sigma, nu, solver, folds, level_width,
+             min_level_events, n_nodes, alpha_ext, alpha_int, contour_solver, strict
+             ) -> ModeBoundary:
     x_idx = list(cause_idx) + list(effect_idx)
     dk, dl = len(cause_idx), len(effect_idx)
     before, after = Y[t_free][:, x_idx], Y[t_contact][:, x_idx]
@@ -851,9 +1112,21 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
         sigma = scale
         if folds >= 2 and len(before) >= _CV_MIN_EVENTS and frame is not None:
             shift, weight, sigma, cv, rotation = _select(before, after, dk, frame, scale=scale,
-                                                         nu=nu, solver=solver, folds=folds)
-    svm = ContactFrameSVM(fit_svm(_to_u(X, shift, weight, rotation), labels, sigma=sigma, nu=nu,
-                                  solver=solver), shift, weight, cv, rotation)
+                                                         nu=nu, solver=solver, folds=folds,
+                                                         effect_frame=effect_frame)
+    effect_rotation = tuple(rotation) if isinstance(rotation, _Effect) else None
+    U = _to_u(X, shift, weight, rotation)
+    if rotation is not None and effect_rotation is None:
+        # a posed cause: the contact surface itself, sampled along the pushes
+        scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))
+        weight = weight * _SURFACE_WEIGHT
+        U = _to_u(X, shift, weight, rotation)
+        extra, extra_labels = _surface_samples(Y, mode_of, j, x_idx, dk, shift, weight,
+                                               rotation, scale_u)
+        U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
+        sigma = _SURFACE_SIGMA * scale_u
+    svm = ContactFrameSVM(fit_svm(U, labels, sigma=sigma, nu=nu, solver=solver), shift, weight,
+                          cv, None if effect_rotation else rotation, effect_rotation)
 
     y_l = before[:, dk:]  # the effect's configuration when contact starts or ends
     width = scale / 4 if level_width is None else level_width
@@ -874,7 +1147,7 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
         if np.count_nonzero(mine & sure) >= _MIN_SURE:
             mine &= sure  # one-step contacts may lie off the surface: not the curve's ends
         # carried to the level along the contact frame first (zero shift: unchanged)
-        samples = _project(at_level, after[mine, :dk] + (level - after[mine, dk:]) @ shift.T,
+        samples = _project(at_level, svm.carry(after[mine, :dk], after[mine, dk:], level),
                            level, scale)
         if len(samples) == 0:
             _skip(strict, f"boundary {i} -> {j}: no contact sample could be projected onto "
@@ -882,7 +1155,7 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
                           f"(the SVM boundary may be degenerate: try another sigma or nu)")
             continue
         # where the cause has been, relative to the effect as it is at this level
-        visited = Y[:, list(cause_idx)] + (level - Y[:, list(effect_idx)]) @ shift.T
+        visited = svm.carry(Y[:, list(cause_idx)], Y[:, list(effect_idx)], level)
         curves.append(_curve(at_level, samples, level, n_nodes, alpha_ext, alpha_int,
                              contour_solver, scale, strict, visited))
         kept.append(b)

@@ -88,21 +88,24 @@ def columns(world, b, wanted) -> list[int]:
 
 CASES = ["case1", "case2", "case3"]
 # Measured on case 3 (10,000 babbling steps, held-out seed 1): accuracy 0.938 hand ->
-# tool (78 training events; cross-validation keeps the paper's kernel) and 0.56 tool ->
-# ball (33 events, 16 held-out samples).
+# tool (78 training events; the tool's own frame, 0.938 with the paper's kernel too) and
+# 0.56 tool -> ball (33 events, 16 held-out samples).
 # With the full schedule (HEAD c1604c4, seeds 0–4, 180–230 tool -> ball events, 115–145
 # hand -> tool) and each seed's boundaries tested on the four others' events: tool -> ball
 # 0.67–0.97 (mean 0.83 per train seed 0.85, 0.78, 0.85, 0.91, 0.77; all choose a rotating
-# frame), hand -> tool 0.80–0.98 (mean 0.87): still short of the target. A classifier that
-# knows the L's true shape gets only 0.92–0.97 on tool -> ball (contact: the ball within
-# 1 mm of the L; 10 % of the free samples lie within 1–2 mm of it).
+# frame), hand -> tool 0.80–0.98 (mean 0.87; in the tool's own frame, which puts the curve
+# on the L: 0.73–0.97, mean 0.856): still short of the target. A classifier that knows
+# the L's true shape gets 0.97–0.99 on tool -> ball (contact: the ball within 0.1 mm of
+# the L). With the rotating frame's surface samples (boundary.py's notes) tool -> ball is
+# 0.85–0.95 per train seed (mean 0.905), still short where a seed never touched a face.
 CASE3_SHORT = pytest.param("case3", marks=pytest.mark.xfail(
     reason="case 3: too few tool contacts in babbling (held-out accuracy 0.94 hand -> "
            "tool, 0.56 tool -> ball)", strict=True))
 # Measured (10,000 babbling steps, seed 0): the tool -> ball polyline (dim y^(k) = 3) lies
 # within 0.001 of F = 0 (|F|/|∇F|, 400 points; 0.067 before its chords were subdivided and
 # walked along F = 0), but the hand -> tool contour (dim y^(k) = 2, fit_contour's curve)
-# leaves it by 0.020 at the 13 points (0.041 at 400) between its 9 nodes.
+# leaves it by 0.020 at the 13 points (0.041 at 400) between its 9 nodes (in the tool's own
+# frame: 0.021 and 0.053; its nodes lie within 0.035 of the L, before 0.044).
 CASE3_CONTOUR = pytest.param("case3", marks=pytest.mark.xfail(
     reason="case 3: the hand -> tool contour leaves F = 0 by 0.02 between nodes (the tool "
            "-> ball polyline: within 0.001)", strict=True))
@@ -435,6 +438,43 @@ def test_case3_tool_ball_curves_follow_f_and_the_l():
         assert np.abs(d).max() < 0.06, (curve.fixed, np.round(d, 3))
 
 
+def test_case3_hand_tool_curve_lies_on_the_l():
+    """Full schedule: the hand -> tool boundary (a point touching a posed body) uses the
+    tool's own frame, found from the logged motion alone, and its curve's nodes lie on the
+    L at rest inflated by the hand's contact radius."""
+    world = pss.load_problem("case3").make_world(seed=0)
+    (b,) = [b for b in case3_schema(0).boundaries if len(b.cause_idx) == 2]
+    name = world.observation_names
+    a, p, q, _ = b.svm.effect_rotation
+    assert name[b.effect_idx[a]] == "tool.angle"
+    assert {(name[b.cause_idx[0]], name[b.effect_idx[p]]),
+            (name[b.cause_idx[1]], name[b.effect_idx[q]])} == {("hand.x", "tool.x"),
+                                                               ("hand.y", "tool.y")}
+    hand = columns(world, b, ("hand.x", "hand.y"))
+    tool = [c - 2 for c in columns(world, b, ("tool.x", "tool.y", "tool.angle"))]
+    assert len(b.curves) >= 1
+    for curve in b.curves:
+        n = len(curve.nodes)
+        d = l_tool_distance(np.broadcast_to(curve.fixed[tool], (n, 3)), curve.nodes[:, hand],
+                            radius=0.01)
+        # Measured (seed 0): median 0.0038, max 0.009 (the paper's kernel on x: 0.013,
+        # 0.021). Seeds 1-4: median 0.002-0.012, max 0.012-0.027 (kernel on x: 0.009-0.029,
+        # 0.033-0.10).
+        assert np.median(np.abs(d)) < 0.01, np.round(d, 3)
+        assert np.abs(d).max() < 0.02, np.round(d, 3)
+        # the level's slice is F there, as an isotropic expansion on x (the contour solver's)
+        rng = np.random.default_rng(0)
+        x = np.hstack([curve.nodes + rng.normal(0, 0.05, (n, 2)),
+                       np.broadcast_to(curve.fixed, (n, 3))])
+        np.testing.assert_allclose(b.svm.slice(curve.fixed).decision_function(x), b.value(x),
+                                   atol=1e-9)
+        # carried rigidly: the curve at a turned and moved tool lies on that tool's L
+        moved = curve.fixed + np.array([0.03, -0.02, 0.1])[np.argsort(tool)]
+        dm = l_tool_distance(np.broadcast_to(moved[tool], (n, 3)),
+                             b.curve_for(moved).nodes[:, hand], radius=0.01)
+        np.testing.assert_allclose(dm, d, atol=1e-9)
+
+
 @pytest.mark.parametrize("case", ["case1", "case2", CASE3_CONTOUR])
 def test_parameter_inverts_point(case):
     for b in learned(case):
@@ -445,8 +485,16 @@ def test_parameter_inverts_point(case):
             np.testing.assert_allclose(b.parameter(points, curve.fixed), s, atol=1e-6)
             assert b.curve_for(curve.fixed) is curve  # nearest level (Eq. 3.32)
             near = b.curve_for(curve.fixed + 1e-3)  # carried along the contact frame
-            np.testing.assert_allclose(near.nodes, curve.nodes + b.svm.shift @ np.full(
-                len(curve.fixed), 1e-3), atol=1e-12)
+            if b.svm.effect_rotation is None:
+                np.testing.assert_allclose(near.nodes, curve.nodes + b.svm.shift @ np.full(
+                    len(curve.fixed), 1e-3), atol=1e-12)
+            else:  # carried rigidly with the effect's own frame: u_k is unchanged
+                n = len(curve.nodes)
+                u0 = b.svm.transform(np.hstack([curve.nodes, np.broadcast_to(curve.fixed, (
+                    n, len(curve.fixed)))]))
+                u1 = b.svm.transform(np.hstack([near.nodes, np.broadcast_to(near.fixed, (
+                    n, len(curve.fixed)))]))
+                np.testing.assert_allclose(u1[:, :2], u0[:, :2], atol=1e-12)
             if len(b.cause_idx) >= 2:  # the curve follows F = 0
                 x = np.hstack([points, np.broadcast_to(curve.fixed, (13, len(curve.fixed)))])
                 assert np.max(np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)) \
@@ -617,6 +665,86 @@ def test_rotating_frame_gradient_slice_casadi_and_store(tmp_path):
         ContactFrameSVM(F.svm, np.zeros((3, 2)), 0.1, rotation=F.rotation)
 
 
+def posed_contacts(n=80, seed=0, order=(0, 1, 2), swap=False):
+    """A point touching (after) or near (before) a disk of radius 0.1 at (0.3, 0) in a posed
+    body's frame; the body's (x, y, angle) in column ``order``, the point's columns swapped
+    with ``swap``. Also step pairs of the point stuck to the body while it moves."""
+    rng = np.random.default_rng(seed)
+    pose = np.column_stack([rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    phi = rng.uniform(-np.pi, np.pi, n)
+
+    def point(pose, radius):
+        local = np.column_stack([0.3 + radius * np.cos(phi), radius * np.sin(phi)])
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        world = pose[:, :2] + np.column_stack([c * local[:, 0] - s * local[:, 1],
+                                               s * local[:, 0] + c * local[:, 1]])
+        return world[:, [1, 0] if swap else [0, 1]]
+
+    def rows(pose, radius):
+        return np.hstack([point(pose, radius), pose[:, list(order)]])
+
+    moved = pose + rng.normal(0.0, [0.02, 0.02, 0.05], (n, 3))  # stuck: the point moves along
+    return (rows(pose, 0.1 + rng.uniform(0.01, 0.05, n)), rows(pose, 0.1),
+            rows(pose, 0.1), rows(moved, 0.1))
+
+
+@pytest.mark.parametrize(("order", "swap"), [((0, 1, 2), False), ((2, 0, 1), False),
+                                             ((1, 2, 0), True)])
+def test_effect_frame_from_motion_gradient_slice_casadi_and_store(tmp_path, order, swap):
+    """A point touching a posed body: the effect's frame (angle, origin, sense) is found from
+    the motion alone, in any column order; F, ∂F/∂x, ∂u/∂x, the level slice (a KernelSVM on
+    x), CasADi, the rigid carrying and the store agree."""
+    import casadi as ca
+
+    from pss_opt.learn import store
+    from pss_opt.learn.boundary import _steadiest_frame, _to_u, _translation
+
+    before, after, x0, x1 = posed_contacts(order=order, swap=swap)
+    angle, x, y = order.index(2), order.index(0), order.index(1)
+    frame = _steadiest_frame(x0, x1)
+    assert tuple(frame) == ((angle, y, x, -1) if swap else (angle, x, y, 1))
+    shift = _translation(3, frame).T
+    u = _to_u(np.vstack([before, after]), shift, 0.01, frame)
+    F = ContactFrameSVM(pss.opt.fit_svm(u, np.repeat([1.0, -1.0], len(before)), sigma=0.1,
+                                        nu=1000.0), shift, 0.01, effect_rotation=tuple(frame))
+    assert F.uses_frame and "effect" in repr(F)
+    b2, a2, _, _ = posed_contacts(seed=1, order=order, swap=swap)
+    correct = np.concatenate([F.decision_function(b2) > 0, F.decision_function(a2) < 0])
+    assert correct.mean() > 0.9  # held out: the disk is one shape in the body's frame
+    pts = a2[:20] + 0.01
+    h, eye = 1e-6, np.eye(5)
+    fd = np.stack([(F.decision_function(pts + h * e) - F.decision_function(pts - h * e))
+                   / (2 * h) for e in eye], axis=1)
+    np.testing.assert_allclose(F.gradient(pts), fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+    fd_u = np.stack([(F.transform(pts + h * e) - F.transform(pts - h * e)) / (2 * h)
+                     for e in eye], axis=2)
+    np.testing.assert_allclose(F.jacobian(pts), fd_u, atol=1e-7)
+    level = a2[3, 2:]
+    at_level = F.slice(level)
+    assert isinstance(at_level, pss.opt.KernelSVM)  # isotropic on x: for the contour solver
+    xl = np.hstack([pts[:, :2], np.broadcast_to(level, (20, 3))])
+    np.testing.assert_allclose(at_level.decision_function(xl), F.decision_function(xl),
+                               rtol=1e-9, atol=1e-12)
+    # carried rigidly to another pose, the points keep u_k (and F up to the w y^(ℓ) block)
+    other = level + np.array([0.1, -0.2, 0.7])
+    carried = F.carry(pts[:, :2], level, other)
+    np.testing.assert_allclose(F.transform(np.hstack([carried, np.broadcast_to(other, (
+        20, 3))]))[:, :2], F.transform(xl)[:, :2], atol=1e-12)
+    symbol = ca.SX.sym("x", 5)
+    f = ca.Function("f", [symbol], [F.casadi_expr(symbol)])
+    g = ca.Function("g", [symbol], [ca.gradient(F.casadi_expr(symbol), symbol)])
+    assert float(f(pts[0])) == pytest.approx(F.decision_function(pts[0]), rel=1e-9, abs=1e-12)
+    np.testing.assert_allclose(np.ravel(g(pts[0])), F.gradient(pts[0]), rtol=1e-8, atol=1e-12)
+    path = store.save(F, tmp_path / "f.npz", kind="test.F", version=1)
+    loaded = store.load(path, kind="test.F", version=1)
+    assert loaded.effect_rotation == F.effect_rotation and loaded.rotation is None
+    np.testing.assert_array_equal(loaded.decision_function(pts), F.decision_function(pts))
+    with pytest.raises(InvalidInputError, match="effect_rotation"):
+        ContactFrameSVM(F.svm, shift, 0.01, effect_rotation=(0, 0, 1, 1))
+    with pytest.raises(InvalidInputError, match="translation"):
+        ContactFrameSVM(F.svm, np.zeros((2, 3)), 0.01, effect_rotation=F.effect_rotation)
+
+
 def test_a_rotating_frame_needs_no_margin_over_the_paper_kernel(monkeypatch):
     """A rotating frame that classifies one more held-out sample than the paper's kernel is
     chosen; the linear contact frame needs more than one paired standard error."""
@@ -672,3 +800,67 @@ def test_model_selection_finds_the_rotating_frame(order, swap):
     paper, _ = _cv(before, after, (np.zeros((3, 2)), 1.0, 1.0, None), scale, 1000.0,
                    "clarabel", 3)
     assert paper.mean() < cv - 0.1
+
+
+def pushed_disk_log(n: int = 300, seed: int = 0):
+    """A log of a posed cause (x, y, angle) pushing a point effect off a disk of radius 0.1
+    at (0.3, 0) in the cause's frame. Per event: a free sample (mode 1), the point 1 cm
+    outside the disk; then three pushes (mode 2), cause and point moving 0.01 along the
+    disk's outward normal, the point on the disk. The whole log is logged twice (a replay)."""
+    rng = np.random.default_rng(seed)
+    pose = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
+                            rng.uniform(-np.pi, np.pi, n)])
+    phi = rng.uniform(-np.pi, np.pi, n)
+    c, s = np.cos(pose[:, 2] + phi), np.sin(pose[:, 2] + phi)
+    normal = np.column_stack([c, s])  # the outward normal in the world
+    local = np.column_stack([0.3 + 0.1 * np.cos(phi), 0.1 * np.sin(phi)])
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    on = pose[:, :2] + np.column_stack([c * local[:, 0] - s * local[:, 1],
+                                        s * local[:, 0] + c * local[:, 1]])
+    rows, modes = [], []
+    for e in range(n):
+        move = np.r_[normal[e], 0.0]
+        rows.append(np.concatenate([pose[e] - 0.02 * move, on[e] - 0.01 * normal[e]]))
+        modes.append(1)
+        for k in range(3):
+            rows.append(np.concatenate([pose[e] + 0.01 * k * move, on[e] + 0.01 * k * normal[e]]))
+            modes.append(2)
+    Y, mode_of = np.array(rows), np.array(modes)
+    return np.vstack([Y, Y]), np.concatenate([mode_of, mode_of])
+
+
+def test_surface_samples_of_a_rotating_frame():
+    """The extra samples of a chosen rotating frame: sustained contacts on the surface
+    (deduplicated: a replay adds none), a free twin just outside each, inner twins inside
+    the body only, all from the arrays (the effect's own step gives the normal)."""
+    from pss_opt.learn import boundary
+    from pss_opt.learn.boundary import _surface_samples, _to_u, _translation
+
+    Y, mode_of = pushed_disk_log()
+    rotation = (2, 0, 1, 1)
+    shift, x_idx, scale = _translation(3, rotation), [0, 1, 2, 3, 4], 0.15
+    u, labels = _surface_samples(Y, mode_of, 2, x_idx, 3, shift, 0.003, rotation, scale)
+    radius = np.linalg.norm(u[:, :2] - [0.3, 0.0], axis=1)
+    n = np.count_nonzero(labels > 0)
+    contacts, twins, inner = radius[:n], radius[n:2 * n], radius[2 * n:]
+    assert np.all(labels[:n] < 0) and np.all(labels[2 * n:] < 0) and len(inner) > n
+    # sustained contacts only (mode 2 at t and t + 1), on the disk, one per grid cell
+    np.testing.assert_allclose(contacts, 0.1, atol=1e-9)
+    cells = np.floor(u[:n, :2] / (boundary._SURFACE_CELL * scale)).astype(int)
+    assert len(np.unique(cells, axis=0)) == n
+    half, _ = _surface_samples(Y[:len(Y) // 2], mode_of[:len(Y) // 2], 2, x_idx, 3, shift,
+                               0.003, rotation, scale)
+    assert len(half) == len(u)  # the replayed half adds nothing
+    # the free twin: the point moved further along its own push, i.e. the outward normal
+    assert twins.min() > 0.1
+    np.testing.assert_allclose(twins, 0.1 + boundary._SURFACE_OFFSET * scale, atol=1e-9)
+    # inner twins: inside the disk (radius < 0.1), the deepest 0.15 crosses its centre but
+    # stops short of the far side, where logged samples lie
+    assert inner.max() < 0.1 - 0.2 * scale + 1e-9
+    logged = _to_u(Y, shift, 0.003, rotation)[:, :2]
+    gap = np.min(np.linalg.norm(u[2 * n:, None, :2] - logged[None], axis=2), axis=1)
+    assert gap.min() > boundary._SURFACE_TUBE * scale
+    # a weaker rule would let the deepest twins through the disk: scale 0.3 goes 0.3 deep
+    u3, labels3 = _surface_samples(Y, mode_of, 2, x_idx, 3, shift, 0.003, rotation, 0.3)
+    n3 = np.count_nonzero(labels3 > 0)
+    assert np.linalg.norm(u3[2 * n3:, :2] - [0.3, 0.0], axis=1).max() < 0.1
