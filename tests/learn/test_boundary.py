@@ -87,28 +87,10 @@ def columns(world, b, wanted) -> list[int]:
 
 
 CASES = ["case1", "case2", "case3"]
-# Measured on case 3 (10,000 babbling steps, held-out seed 1): accuracy 0.938 hand ->
-# tool (78 training events; the tool's own frame, 0.938 with the paper's kernel too) and
-# 0.56 tool -> ball (33 events, 16 held-out samples).
-# With the full schedule (HEAD c1604c4, seeds 0–4, 180–230 tool -> ball events, 115–145
-# hand -> tool) and each seed's boundaries tested on the four others' events: tool -> ball
-# 0.67–0.97 (mean 0.83 per train seed 0.85, 0.78, 0.85, 0.91, 0.77; all choose a rotating
-# frame), hand -> tool 0.80–0.98 (mean 0.87; in the tool's own frame, which puts the curve
-# on the L: 0.73–0.97, mean 0.856): still short of the target. A classifier that knows
-# the L's true shape gets 0.97–0.99 on tool -> ball (contact: the ball within 0.1 mm of
-# the L). With the rotating frame's surface samples (boundary.py's notes) tool -> ball is
-# 0.85–0.95 per train seed (mean 0.905), still short where a seed never touched a face.
-CASE3_SHORT = pytest.param("case3", marks=pytest.mark.xfail(
-    reason="case 3: too few tool contacts in babbling (held-out accuracy 0.94 hand -> "
-           "tool, 0.56 tool -> ball)", strict=True))
-# Measured (10,000 babbling steps, seed 0): the tool -> ball polyline (dim y^(k) = 3) lies
-# within 0.001 of F = 0 (|F|/|∇F|, 400 points; 0.067 before its chords were subdivided and
-# walked along F = 0), but the hand -> tool contour (dim y^(k) = 2, fit_contour's curve)
-# leaves it by 0.020 at the 13 points (0.041 at 400) between its 9 nodes (in the tool's own
-# frame: 0.021 and 0.053; its nodes lie within 0.035 of the L, before 0.044).
-CASE3_CONTOUR = pytest.param("case3", marks=pytest.mark.xfail(
-    reason="case 3: the hand -> tool contour leaves F = 0 by 0.02 between nodes (the tool "
-           "-> ball polyline: within 0.001)", strict=True))
+# Case 3's held-out accuracy is tested on the full schedule below: babbling touches the
+# ball with the L ~2 times per 1000 steps (10,000 steps: 8 held-out tool -> ball samples,
+# the paper's kernel, 0.56; hand -> tool 0.938), and so is its contour: on babbling alone
+# the hand -> tool curve leaves F = 0 by 0.021 between its nodes (full schedule: 0.0004).
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -136,7 +118,7 @@ def held_out(case: str, key):
     return Y[t - 1][:, cause + effect], Y[t][:, cause + effect]
 
 
-@pytest.mark.parametrize("case", ["case1", "case2", CASE3_SHORT])
+@pytest.mark.parametrize("case", ["case1", "case2"])
 def test_svm_classifies_held_out_contacts(case):
     for key, b in named(case).items():
         before, after = held_out(case, key)
@@ -424,18 +406,18 @@ def test_case3_tool_ball_curves_follow_f_and_the_l():
         s = np.linspace(0.0, curve.s_max, 400)
         x = np.hstack([b.point(s, curve.fixed), np.broadcast_to(curve.fixed, (400, 2))])
         off = np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)
-        # Measured (seed 0): at the ball's start all 400 points within 0.001 (0.009 with
-        # the 9 projected nodes alone); at the other level 0.985 of them (0.765 before), the
-        # rest on one chord between two pieces of F = 0 (up to 0.34). Seeds 1–4: ≥ 0.98 of
-        # every curve (before: 0.63–0.89 of the worst curve).
+        # Measured (seed 0): at the ball's start all 400 points within 0.001; at the other
+        # level 0.988 of them, the rest on one chord between two pieces of F = 0 (up to
+        # 0.19). Seeds 1-4: ≥ 0.95 of every curve (before the chords were subdivided and
+        # walked: 0.63-0.89 of the worst curve).
         assert np.mean(off < 0.01) >= 0.95, (curve.fixed, np.mean(off < 0.01))
         d = l_tool_distance(curve.nodes[:, tool], curve.fixed[[c - 3 for c in ball]])
-        # Measured: ball's start: median 0.0027, max 0.012; other level: median 0.0105, 0.71
-        # of the 51 nodes within 0.02, the worst 0.054 inside the L (F = 0 runs there: with
-        # 9 nodes one node was 0.053 inside). Seeds 1–4: all ≤ 0.027, 3 nodes above 0.02.
-        assert np.median(np.abs(d)) < 0.015, (curve.fixed, np.round(d, 3))
-        assert np.mean(np.abs(d) < 0.02) >= 0.65, (curve.fixed, np.round(d, 3))
-        assert np.abs(d).max() < 0.06, (curve.fixed, np.round(d, 3))
+        # Measured (seed 0): medians 0.0013 and 0.0011, max 0.004 and 0.005 at the two
+        # levels (before the surface samples: medians 0.0027, 0.0105, the worst node 0.054
+        # inside the L, where F = 0 ran). Seeds 1-4: medians 0.0005-0.0017, max ≤ 0.005
+        # but for one node of seed 4, 0.035.
+        assert np.median(np.abs(d)) < 0.005, (curve.fixed, np.round(d, 3))
+        assert np.abs(d).max() < 0.02, (curve.fixed, np.round(d, 3))  # the issue's target
 
 
 def test_case3_hand_tool_curve_lies_on_the_l():
@@ -475,9 +457,49 @@ def test_case3_hand_tool_curve_lies_on_the_l():
         np.testing.assert_allclose(dm, d, atol=1e-9)
 
 
-@pytest.mark.parametrize("case", ["case1", "case2", CASE3_CONTOUR])
+def case3_held_out(b, test_seed: int, train_seed: int = 0) -> np.ndarray:
+    """Which of another seed's B_ij samples (before, then after) ``b`` classifies right:
+    those of the boundary between the same bodies learned on ``test_seed``."""
+    problem = pss.load_problem("case3")
+    train, test = problem.make_world(seed=train_seed), problem.make_world(seed=test_seed)
+    key = names(train, b.cause_idx), names(train, b.effect_idx)
+    (other,) = [o for o in case3_schema(test_seed).boundaries
+                if (names(test, o.cause_idx), names(test, o.effect_idx)) == key]
+    test_x = [test.observation_names[a] for a in other.x_idx]
+    order = [test_x.index(train.observation_names[a]) for a in b.x_idx]
+    return np.concatenate([b.value(other.before[:, order]) > 0,
+                           b.value(other.after[:, order]) < 0])
+
+
+# Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.871
+# (seed 1), 0.879 (seed 2); tool -> ball 0.923, 0.920 (before its surface samples: 0.93,
+# 0.67). Over train x test seeds 0-4: hand -> tool 0.73-0.97 (mean 0.856), tool -> ball
+# 0.78-0.96 (mean 0.905); a classifier that knows the L's shape: 0.97-0.99.
+CASE3_HELD_OUT = {("hand.x", "hand.y"): 0.86, ("tool.angle", "tool.x", "tool.y"): 0.9}
+
+
+def test_case3_boundaries_on_another_seeds_contacts():
+    world = pss.load_problem("case3").make_world(seed=0)
+    for b in case3_schema(0).boundaries:
+        correct = case3_held_out(b, 1)
+        assert len(correct) >= 200
+        cause = names(world, b.cause_idx)
+        assert correct.mean() >= CASE3_HELD_OUT[cause], (cause, correct.mean())
+
+
+@pytest.mark.xfail(strict=True, reason="case 3: 0.871 hand -> tool, 0.923 tool -> ball on "
+                   "seed 1's contacts; faces of the L one seed never touched (issue #4)")
+def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
+    for b in case3_schema(0).boundaries:
+        assert case3_held_out(b, 1).mean() >= MIN_ACCURACY
+
+
+@pytest.mark.parametrize("case", CASES)
 def test_parameter_inverts_point(case):
-    for b in learned(case):
+    # case 3 on the full schedule (see CASES); measured there, F at 13 points between the
+    # nodes: hand -> tool within 0.0004 (seeds 1-4: 0.0014-0.012), tool -> ball 0.0013
+    # (seeds 1-4: 0.002, but for one chord of seed 3 between two pieces of F = 0)
+    for b in case3_schema(0).boundaries if case == "case3" else learned(case):
         for curve in b.curves:
             s = np.linspace(0.0, curve.s_max, 13)
             points = b.point(s, curve.fixed)
