@@ -130,8 +130,10 @@ def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
 
 # Case 3's regions, trained on seed 0, held out seed 3 (measured): the tool, carried by the
 # hand, 0.95 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
-# radius); the ball, pushed through the tool, 0.93 (0.74 before exploration replayed its
-# onsets and looked for new contacts around them, learn/explore.py).
+# radius; 0.95 before the hand -> tool boundary's own frame); the ball, pushed through the
+# tool, 0.97 (0.91 before the tool -> ball boundary's surface samples moved its curves onto
+# the L, 0.74 before exploration replayed its onsets and looked for new contacts around
+# them, learn/explore.py).
 @pytest.mark.parametrize("body,quiet,rate", [("tool", ("ball",), 0.9), ("ball", (), 0.9)])
 def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
     schema, world = learned("case3", 0)
