@@ -166,6 +166,38 @@ Decisions where the paper is silent:
   at σ_s = 0.1, still 0.86), an offset of F's zero toward the contact samples (±2 points). A
   large weight on y^(ℓ) in x (u = [y^(k); w y^(ℓ)], w = 10–100: 0.94–0.97) separates by
   the tool alone and its F has no zero at the rest pose or runs 6–19 cm off the contacts.
+
+  So this frame too is fitted on more of what the log holds (an extension of Eq. 3.8;
+  :func:`_effect_surface_samples`, arrays only). The tool sticks on first contact, so
+  every event is an onset and the sustained contacts all sit at the grasp point; what
+  the log does tell is the approach: the cause's step relative to the body, d = u_k(t) −
+  u_k(t − 1) (each sample in its own body pose), points into the body. Per onset a free
+  twin (+1) 0.005 × the data scale of u (0.7–1.5 mm) back along d, the contact itself
+  (−1), inner twins (−1) 0.05 and 0.1 × it forward along d while no logged sample lies
+  within 0.03 × it of them (the 6 cm handle: deeper twins leave it), and the logged
+  samples of mode i within 0.4 × it of a contact, one per grid cell of 0.02 × it (+1);
+  every added sample takes the body's pose before the onset (at rest), so the pose no
+  longer tells the labels apart (the after sample has the tool pivoted). Case 3:
+  540–740 added samples per seed (80–280 inner, 80–190 logged). Measured (HEAD
+  df68b7a's logs refitted, seeds 0–4, tested as above): per train seed 0.91, 0.83, 0.90,
+  0.80, 0.85 → 0.92, 0.91, 0.90, 0.87, 0.88 (mean 0.856 → 0.895, worst pair 0.73 →
+  0.84); nodes off the inflated L median 0.4–1.9 mm (was 1.6–12), max 0.015, 0.037,
+  0.012, 0.022, 0.003 (was 0.009, 0.027, 0.018, 0.017, 0.012); case 3's planning bench
+  unchanged (10 seeds: tool-to-near and tool-to-far 8/10, the same seeds fail). Seed 1's
+  worst node is still the hook's inner corner, where F < 0 fills the crook 5 mm off both
+  faces (37 free samples logged there in all). The held-out misses left are free samples
+  2–7 mm off faces the training seed never touched (hook end, handle end, the top), 2–12
+  cm (quartiles) from every free sample or contact it logged, and contacts there: the
+  log has nothing to say about them. What did not help: the twins at the pivoted pose of
+  the after sample (0.855) or without the contact at rest (0.885); no inner twins
+  (0.893); σ_s at 0.5 or 0.7 × the data scale (0.904, 0.903, but folds of F = 0 put
+  nodes 8–14 cm off on seeds 1–2), 1.2 or 1.4 × (0.899, 0.901); w × 0.5 or 2 (0.894,
+  0.896), w × 0.03 or 0.1 with the free twins alone (0.868, 0.832); a free twin 0.02 or
+  0.002 × the data scale out (0.895, 0.902 without the logged samples, against 0.898;
+  nodes up to 0.05 off); the logged samples cost 0.3 points but put seed 4's nodes
+  within 3 mm (0.029 without); all logged free samples, not only those near a
+  contact (0.893, a node 0.11 off on seed 2), or points along every free step of the
+  hand as more +1 samples (0.894).
 - Model selection by ``folds``-fold cross-validation on B_ij itself, folds by event index
   (event e in fold e mod ``folds``; both samples of an event in one fold). Candidates:
   the paper's kernel on x with σ_s = sqrt(tr Cov(B_ij)) (the data scale, the RMS
@@ -256,6 +288,7 @@ import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..errors import InvalidInputError, SolverError
 from ..opt import BoundaryCurve, KernelSVM, fit_contour, fit_svm
@@ -283,6 +316,12 @@ _SURFACE_CELL, _SURFACE_OFFSET, _SURFACE_SIGMA = 0.05, 0.005, 0.8
 # ... and inner twins these x the data scale inward, while no logged sample lies within this x
 # the data scale of the way in; w is this x the selected w
 _SURFACE_DEPTH, _SURFACE_TUBE, _SURFACE_WEIGHT = (0.2, 0.4, 0.6, 0.8, 1.0), 0.1, 0.3
+# The effect's own frame is fitted on B_ij plus, per onset, a free twin this x the data scale of
+# u back along the cause's relative step and inner twins these x it forward while no logged
+# sample lies within this x it of the way in, and the logged free samples within this x it of
+# an onset's contact, one per grid cell of this x it (see the module notes)
+_EFFECT_OFFSET, _EFFECT_DEPTH, _EFFECT_TUBE = 0.005, (0.05, 0.1), 0.03
+_EFFECT_NEAR, _EFFECT_CELL = 0.4, 0.02
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
@@ -996,30 +1035,88 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     length = np.linalg.norm(step, axis=1)
     X, step, length = X[length > 0], step[length > 0], length[length > 0]
     U = _to_u(X, shift, weight, rotation)
-    _, first = np.unique(np.floor(U[:, :2] / (_SURFACE_CELL * scale_u)).astype(np.int64),
-                         axis=0, return_index=True)
-    keep = np.sort(first)
+    keep = _one_per_cell(U, _SURFACE_CELL * scale_u)
     normal = step[keep] / length[keep, None]
     twin = X[keep].copy()
     twin[:, dk:] += _SURFACE_OFFSET * scale_u * normal
-    inner = [np.empty((0, U.shape[1]))]
-    if _SURFACE_DEPTH:
-        from scipy.spatial import cKDTree
 
-        tree = cKDTree(_to_u(Y[:, x_idx], shift, weight, rotation)[:, :2])
-        clear = np.ones(len(keep), dtype=bool)  # no logged sample yet on the way in
-        for depth in _SURFACE_DEPTH:
-            z = X[keep].copy()
-            z[:, dk:] -= depth * scale_u * normal
-            z = _to_u(z, shift, weight, rotation)
-            clear &= tree.query(z[:, :2])[0] > _SURFACE_TUBE * scale_u
-            inner.append(z[clear])
-    inner = np.vstack(inner)
-    _, first = np.unique(np.floor(inner[:, :2] / (_SURFACE_CELL * scale_u)).astype(np.int64),
-                         axis=0, return_index=True)
-    inner = inner[np.sort(first)]
+    def inward(depth):
+        z = X[keep].copy()
+        z[:, dk:] -= depth * scale_u * normal
+        return _to_u(z, shift, weight, rotation)
+
+    inner = _inner_twins(inward, _SURFACE_DEPTH, _SURFACE_TUBE * scale_u,
+                         _to_u(Y[:, x_idx], shift, weight, rotation), U.shape[1])
+    inner = inner[_one_per_cell(inner, _SURFACE_CELL * scale_u)]
     return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner]),
             np.repeat([-1.0, 1.0, -1.0], [len(keep), len(keep), len(inner)]))
+
+
+def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
+    """Sorted indices of the first row of ``u`` in each grid cell of side ``cell`` of its
+    rotated block u[:2] (replays log one contact many times: it counts once)."""
+    _, first = np.unique(np.floor(u[:, :2] / cell).astype(np.int64), axis=0,
+                         return_index=True)
+    return np.sort(first)
+
+
+def _inner_twins(inward, depths, tube: float, logged_u: np.ndarray, dim: int) -> np.ndarray:
+    """The rows u of ``inward(depth)`` for each of ``depths``, each row only as deep as no
+    ``logged_u`` sample lies within ``tube`` of it or of a shallower one of its row (in
+    u[:2]): where the way in meets a logged sample of any mode, the body has ended (the
+    cause was there or passed it)."""
+    inner = [np.empty((0, dim))]
+    if depths:
+        tree = cKDTree(logged_u[:, :2])
+        clear = None  # no logged sample yet on the way in
+        for depth in depths:
+            z = inward(depth)
+            near = tree.query(z[:, :2])[0] > tube
+            clear = near if clear is None else clear & near
+            inner.append(z[clear])
+    return np.vstack(inner)
+
+
+def _effect_surface_samples(Y: np.ndarray, free: np.ndarray, t_free: np.ndarray,
+                            t_contact: np.ndarray, x_idx: list[int], shift: np.ndarray,
+                            weight: float, rotation: tuple, scale_u: float
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Extra training samples (u, labels) of the effect's own frame (see the module notes).
+
+    For each onset (contact sample t right after the free one t − 1), the cause's step
+    relative to the effect d = u_k(t) − u_k(t − 1) (each sample in its own effect pose)
+    points into the body. All twins take the effect's pose before the onset (at rest): a
+    free twin (+1) at u_k(t) − ``_EFFECT_OFFSET`` x ``scale_u`` d/‖d‖, the contact itself
+    (−1), and inner twins (−1) at u_k(t) + ``_EFFECT_DEPTH`` x ``scale_u`` d/‖d‖, as deep as
+    no logged sample (of any mode) lies within ``_EFFECT_TUBE`` x ``scale_u`` of the way in.
+    The logged samples of mode i (rows ``free``) within ``_EFFECT_NEAR`` x ``scale_u`` of an
+    onset's u_k(t), one per grid cell of ``_EFFECT_CELL`` x ``scale_u``, are +1 samples.
+    Distances and cells are in the rotated block u_k = u[:2].
+    """
+    onset = t_contact == t_free + 1
+    u0 = _to_u(Y[t_free[onset]][:, x_idx], shift, weight, rotation)
+    u1 = _to_u(Y[t_contact[onset]][:, x_idx], shift, weight, rotation)
+    step = u1[:, :2] - u0[:, :2]
+    length = np.linalg.norm(step, axis=1)
+    u0, u1, step = u0[length > 0], u1[length > 0], step[length > 0] / length[length > 0, None]
+    if len(u1) == 0:  # breaks only: no approach to follow
+        return np.empty((0, u0.shape[1])), np.empty(0)
+    at = u0[:, 2:]  # the effect's pose before the onset
+
+    def posed(u_k):
+        return np.hstack([u_k, at])
+
+    out = [posed(u1[:, :2] - _EFFECT_OFFSET * scale_u * step), posed(u1[:, :2])]
+    labels = [np.ones(len(u1)), -np.ones(len(u1))]
+    inner = _inner_twins(lambda depth: posed(u1[:, :2] + depth * scale_u * step),
+                         _EFFECT_DEPTH, _EFFECT_TUBE * scale_u,
+                         _to_u(Y[:, x_idx], shift, weight, rotation), u1.shape[1])
+    logged = _to_u(Y[free][:, x_idx], shift, weight, rotation)
+    logged = logged[cKDTree(u1[:, :2]).query(logged[:, :2])[0] < _EFFECT_NEAR * scale_u]
+    logged = logged[_one_per_cell(logged, _EFFECT_CELL * scale_u)]
+    out += [inner, logged]
+    labels += [-np.ones(len(inner)), np.ones(len(logged))]
+    return np.vstack(out), np.concatenate(labels)
 
 
 def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: float, nu: float,
@@ -1125,6 +1222,11 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
                                                rotation, scale_u)
         U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
         sigma = _SURFACE_SIGMA * scale_u
+    elif effect_rotation is not None:  # a posed effect: its surface sampled along the onsets
+        scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))
+        extra, extra_labels = _effect_surface_samples(Y, mode_of == i, t_free, t_contact,
+                                                      x_idx, shift, weight, rotation, scale_u)
+        U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
     svm = ContactFrameSVM(fit_svm(U, labels, sigma=sigma, nu=nu, solver=solver), shift, weight,
                           cv, None if effect_rotation else rotation, effect_rotation)
 
@@ -1392,8 +1494,6 @@ def _least_visited_gap(line, arc, at, gaps, visited, far_enough) -> int:
     The widest gap, unless some gap runs further than ``far_enough`` from every place the
     cause was ever observed at (``visited``): then the one running furthest from them.
     """
-    from scipy.spatial import cKDTree
-
     far = cKDTree(visited).query(line)[0]  # each line point's distance from the visited
     pos = np.searchsorted(np.append(at, at[0] + arc[-1]), arc, side="right") - 1
     pos = np.where(arc < at[0], len(gaps) - 1, pos)  # before the first sample: the last gap

@@ -439,8 +439,9 @@ def test_case3_hand_tool_curve_lies_on_the_l():
         n = len(curve.nodes)
         d = l_tool_distance(np.broadcast_to(curve.fixed[tool], (n, 3)), curve.nodes[:, hand],
                             radius=0.01)
-        # Measured (seed 0): median 0.0038, max 0.009 (the paper's kernel on x: 0.013,
-        # 0.021). Seeds 1-4: median 0.002-0.012, max 0.012-0.027 (kernel on x: 0.009-0.029,
+        # Measured (seed 0): median 0.0007, max 0.015 (before the onsets' twins: 0.0038,
+        # 0.009; the paper's kernel on x: 0.013, 0.021). Seeds 1-4: median 0.0004-0.0019,
+        # max 0.003-0.037 (before: 0.002-0.012, 0.012-0.027; kernel on x: 0.009-0.029,
         # 0.033-0.10).
         assert np.median(np.abs(d)) < 0.01, np.round(d, 3)
         assert np.abs(d).max() < 0.02, np.round(d, 3)
@@ -471,11 +472,12 @@ def case3_held_out(b, test_seed: int, train_seed: int = 0) -> np.ndarray:
                            b.value(other.after[:, order]) < 0])
 
 
-# Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.871
-# (seed 1), 0.879 (seed 2); tool -> ball 0.923, 0.920 (before its surface samples: 0.93,
-# 0.67). Over train x test seeds 0-4: hand -> tool 0.73-0.97 (mean 0.856), tool -> ball
-# 0.78-0.96 (mean 0.905); a classifier that knows the L's shape: 0.97-0.99.
-CASE3_HELD_OUT = {("hand.x", "hand.y"): 0.86, ("tool.angle", "tool.x", "tool.y"): 0.9}
+# Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.860
+# (seed 1), 0.922 (seed 2; before the onsets' twins 0.871, 0.879); tool -> ball 0.923, 0.920
+# (before its surface samples: 0.93, 0.67). Over train x test seeds 0-4: hand -> tool
+# 0.84-0.96 (mean 0.895; before 0.73-0.97, mean 0.856), tool -> ball 0.78-0.96 (mean
+# 0.905); a classifier that knows the L's shape: 0.97-0.99.
+CASE3_HELD_OUT = {("hand.x", "hand.y"): 0.85, ("tool.angle", "tool.x", "tool.y"): 0.9}
 
 
 def test_case3_boundaries_on_another_seeds_contacts():
@@ -487,7 +489,7 @@ def test_case3_boundaries_on_another_seeds_contacts():
         assert correct.mean() >= CASE3_HELD_OUT[cause], (cause, correct.mean())
 
 
-@pytest.mark.xfail(strict=True, reason="case 3: 0.871 hand -> tool, 0.923 tool -> ball on "
+@pytest.mark.xfail(strict=True, reason="case 3: 0.860 hand -> tool, 0.923 tool -> ball on "
                    "seed 1's contacts; faces of the L one seed never touched (issue #4)")
 def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
     for b in case3_schema(0).boundaries:
@@ -886,3 +888,57 @@ def test_surface_samples_of_a_rotating_frame():
     u3, labels3 = _surface_samples(Y, mode_of, 2, x_idx, 3, shift, 0.003, rotation, 0.3)
     n3 = np.count_nonzero(labels3 > 0)
     assert np.linalg.norm(u3[2 * n3:, :2] - [0.3, 0.0], axis=1).max() < 0.1
+
+
+def test_surface_samples_of_the_effects_own_frame():
+    """The extra samples of a point touching a posed body (the effect's own frame), from
+    the arrays alone: per onset a free twin just outside along the approach, the contact,
+    inner twins along it that stop where the hand was logged beyond the body, and the
+    nearby free samples; all at the body's pose before the onset."""
+    from pss_opt.learn import boundary
+    from pss_opt.learn.boundary import _Effect, _effect_surface_samples, _to_u, _translation
+
+    rest, pivoted = np.array([0.5, 0.2, 0.4]), np.array([0.51, 0.19, 0.43])
+
+    def hand(u_k, pose):  # a point given in the body's frame, in the world
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        return pose[:2] + np.array([c * u_k[0] - s * u_k[1], s * u_k[0] + c * u_k[1]])
+
+    def row(u_k, pose):
+        return np.concatenate([hand(np.asarray(u_k, dtype=float), pose), pose])
+
+    # a plate 1.6 cm thick (|u_k[1]| <= 0.008), touched on its top face from above at
+    # x = 0 and x = -0.06 (the body pivots in the onset step); the hand was logged 6 mm
+    # below the plate under the first contact, near it at (0.03, 0.05) and far away
+    rows = [row((0.0, 0.06), rest), row((0.0, 0.008), pivoted), row((0.0, 0.008), pivoted),
+            row((-0.06, 0.06), rest), row((-0.06, 0.008), pivoted), row((-0.06, 0.008), pivoted),
+            row((0.0, -0.014), rest), row((0.03, 0.05), rest), row((0.5, 0.5), rest)]
+    Y = np.array(rows)
+    mode_of = np.array([1, 2, 2, 1, 2, 2, 1, 1, 1])
+    t_free, t_contact = np.array([0, 3, 6]), np.array([1, 4, 4])  # the last is no onset
+    rotation = _Effect((2, 0, 1, 1))
+    shift, weight, scale = _translation(3, rotation).T, 0.3, 0.2
+    u, labels = _effect_surface_samples(Y, mode_of == 1, t_free, t_contact, [0, 1, 2, 3, 4],
+                                        shift, weight, rotation, scale)
+    np.testing.assert_allclose(_to_u(Y[1], shift, weight, rotation)[:2], [0.0, 0.008],
+                               atol=1e-12)
+    # every added sample has the body at rest, as B_ij's free samples do
+    np.testing.assert_allclose(u[:, 2:], np.broadcast_to(weight * rest, (len(u), 3)),
+                               atol=1e-12)
+    offset = boundary._EFFECT_OFFSET * scale
+    depth = np.array(boundary._EFFECT_DEPTH) * scale  # 0.01 and 0.02: the second exits
+    expected = {
+        1.0: [(0.0, 0.008 + offset), (-0.06, 0.008 + offset),  # free twins, back along d
+              (0.0, 0.06), (-0.06, 0.06), (0.0, -0.014), (0.03, 0.05)],  # logged, near
+        -1.0: [(0.0, 0.008), (-0.06, 0.008),  # the contacts
+               (0.0, 0.008 - depth[0]),  # under the first contact the deeper twin would
+               (-0.06, 0.008 - depth[0]), (-0.06, 0.008 - depth[1])]}  # meet the hand
+    for label, points in expected.items():
+        got = u[labels == label, :2]
+        assert len(got) == len(points), (label, np.round(got, 4))
+        for point in points:
+            assert np.min(np.linalg.norm(got - point, axis=1)) < 1e-9, (label, point)
+    # breaks alone: nothing to follow
+    empty, none = _effect_surface_samples(Y, mode_of == 1, t_free[2:], t_contact[2:],
+                                          [0, 1, 2, 3, 4], shift, weight, rotation, scale)
+    assert empty.shape == (0, 5) and none.shape == (0,)
