@@ -641,11 +641,25 @@ def rotating_svm(order=(2, 0, 1)) -> ContactFrameSVM:
     return ContactFrameSVM(svm, shift, 0.1, rotation=rotation)
 
 
-def test_rotating_frame_gradient_slice_casadi_and_store(tmp_path):
+def check_casadi_and_store(F, x, tmp_path) -> None:
+    """F's CasADi expression and gradient equal F at x[0]; a saved and loaded F has the
+    same frames and values at x."""
     import casadi as ca
 
     from pss_opt.learn import store
 
+    symbol = ca.SX.sym("x", x.shape[1])
+    f = ca.Function("f", [symbol], [F.casadi_expr(symbol)])
+    g = ca.Function("g", [symbol], [ca.gradient(F.casadi_expr(symbol), symbol)])
+    assert float(f(x[0])) == pytest.approx(F.decision_function(x[0]), rel=1e-9, abs=1e-12)
+    np.testing.assert_allclose(np.ravel(g(x[0])), F.gradient(x[0]), rtol=1e-8, atol=1e-12)
+    path = store.save(F, tmp_path / "f.npz", kind="test.F", version=1)
+    loaded = store.load(path, kind="test.F", version=1)
+    assert (loaded.rotation, loaded.effect_rotation) == (F.rotation, F.effect_rotation)
+    np.testing.assert_array_equal(loaded.decision_function(x), F.decision_function(x))
+
+
+def test_rotating_frame_gradient_slice_casadi_and_store(tmp_path):
     F = rotating_svm()
     before, after = rotating_contacts(seed=1)
     correct = np.concatenate([F.decision_function(before) > 0, F.decision_function(after) < 0])
@@ -674,15 +688,7 @@ def test_rotating_frame_gradient_slice_casadi_and_store(tmp_path):
                                rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(at_level.gradient(xl)[:, :3], F.gradient(xl)[:, :3],
                                rtol=1e-9, atol=1e-12)
-    symbol = ca.SX.sym("x", 5)
-    f = ca.Function("f", [symbol], [F.casadi_expr(symbol)])
-    g = ca.Function("g", [symbol], [ca.gradient(F.casadi_expr(symbol), symbol)])
-    assert float(f(x[0])) == pytest.approx(F.decision_function(x[0]), rel=1e-9, abs=1e-12)
-    np.testing.assert_allclose(np.ravel(g(x[0])), F.gradient(x[0]), rtol=1e-8, atol=1e-12)
-    path = store.save(F, tmp_path / "f.npz", kind="test.F", version=1)
-    loaded = store.load(path, kind="test.F", version=1)
-    assert loaded.rotation == F.rotation
-    np.testing.assert_array_equal(loaded.decision_function(x), F.decision_function(x))
+    check_casadi_and_store(F, x, tmp_path)
     with pytest.raises(InvalidInputError, match="rotation"):
         ContactFrameSVM(F.svm, F.shift, 0.1, rotation=(0, 0, 1, 1))
     with pytest.raises(InvalidInputError, match="translation"):
@@ -718,9 +724,6 @@ def test_effect_frame_from_motion_gradient_slice_casadi_and_store(tmp_path, orde
     """A point touching a posed body: the effect's frame (angle, origin, sense) is found from
     the motion alone, in any column order; F, ∂F/∂x, ∂u/∂x, the level slice (a KernelSVM on
     x), CasADi, the rigid carrying and the store agree."""
-    import casadi as ca
-
-    from pss_opt.learn import store
     from pss_opt.learn.boundary import _steadiest_frame, _to_u, _translation
 
     before, after, x0, x1 = posed_contacts(order=order, swap=swap)
@@ -754,15 +757,8 @@ def test_effect_frame_from_motion_gradient_slice_casadi_and_store(tmp_path, orde
     carried = F.carry(pts[:, :2], level, other)
     np.testing.assert_allclose(F.transform(np.hstack([carried, np.broadcast_to(other, (
         20, 3))]))[:, :2], F.transform(xl)[:, :2], atol=1e-12)
-    symbol = ca.SX.sym("x", 5)
-    f = ca.Function("f", [symbol], [F.casadi_expr(symbol)])
-    g = ca.Function("g", [symbol], [ca.gradient(F.casadi_expr(symbol), symbol)])
-    assert float(f(pts[0])) == pytest.approx(F.decision_function(pts[0]), rel=1e-9, abs=1e-12)
-    np.testing.assert_allclose(np.ravel(g(pts[0])), F.gradient(pts[0]), rtol=1e-8, atol=1e-12)
-    path = store.save(F, tmp_path / "f.npz", kind="test.F", version=1)
-    loaded = store.load(path, kind="test.F", version=1)
-    assert loaded.effect_rotation == F.effect_rotation and loaded.rotation is None
-    np.testing.assert_array_equal(loaded.decision_function(pts), F.decision_function(pts))
+    check_casadi_and_store(F, pts, tmp_path)
+    assert F.rotation is None
     with pytest.raises(InvalidInputError, match="effect_rotation"):
         ContactFrameSVM(F.svm, shift, 0.01, effect_rotation=(0, 0, 1, 1))
     with pytest.raises(InvalidInputError, match="translation"):
