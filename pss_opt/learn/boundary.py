@@ -148,7 +148,7 @@ Decisions where the paper is silent:
   the contour solver. :meth:`ModeBoundary.curve_for` carries curves the same way (the
   exploration log does not depend on it). Measured (full schedule,
   HEAD 0be391a's schemas refit, seeds 0–4): curve nodes off the L at rest inflated by
-  0.01, median 2–12 mm (before 9–29), max 0.009, 0.027, 0.019, 0.017, 0.012 (before
+  0.01, median 1.6–12 mm (before 9–29), max 0.009, 0.027, 0.018, 0.017, 0.012 (before
   0.021, 0.033, 0.034, 0.097, 0.100); held out as above, per train seed 0.91, 0.83, 0.90,
   0.80, 0.85, mean 0.856, per test seed 0.73–0.97 (before 0.94, 0.89, 0.88, 0.82, 0.82,
   mean 0.871, 0.80–0.98; a shape oracle 0.98–0.99); case 3's planning bench (10 seeds) is
@@ -417,21 +417,40 @@ Curve = BoundaryCurve | PolylineCurve
 # --------------------------------------------------------------------------- the SVM
 
 
+def _frame_indices(value, name: str, into: str, dim: int, fits: bool, needs: str
+                   ) -> tuple[int, int, int, int]:
+    """(a, p, q, ε) as ints: three distinct integer indices into ``into`` (of dimension
+    ``dim``) and ε = ±1, on boundaries where ``fits`` (else :class:`InvalidInputError`
+    saying ``needs``)."""
+    flat = list(np.ravel(np.asarray(value, dtype=object)))
+    integers = all(isinstance(r, int | np.integer) and not isinstance(r, bool) for r in flat)
+    rot = tuple(int(r) for r in flat) if integers else ()
+    if not (fits and len(rot) == 4 and len(set(rot[:3])) == 3
+            and all(0 <= r < dim for r in rot[:3]) and rot[3] in (1, -1)):
+        raise InvalidInputError(f"{name} must be (a, p, q, sense): 3 distinct integer indices "
+                                f"into {into} (dim {dim}) and sense +1 or -1, with {needs}; "
+                                f"got {value!r}")
+    return rot
+
+
 @dataclass(frozen=True, eq=False)
 class ContactFrameSVM:
     """F_ij(x) = F_u(u(x)): a Gaussian-kernel SVM (Eq. 3.9–3.12) on u(x).
 
-    Without ``rotation``, u = T x with ``T = [[I, −D], [0, w I]]``: u = [y^(k) − D y^(ℓ);
+    Without a rotating frame, u = T x with ``T = [[I, −D], [0, w I]]``: u = [y^(k) − D y^(ℓ);
     w y^(ℓ)] (see the module notes); D = 0, w = 1 is the paper's kernel on x itself. With
     ``rotation = (a, p, q, ε)`` (dim ℓ = 2), u is the effect in the cause's own frame,
     u = [R(−ε y^(k)_a) (y^(ℓ) − (y^(k)_p, y^(k)_q)); w y^(k)_rest; w y^(ℓ)] (rest: the
     cause coordinates other than p, q, in order; ε = ±1 the sense of the angle), and D is
-    the translation u is invariant to (D_p0 = D_q1 = 1, else 0).
+    the translation u is invariant to (D_p0 = D_q1 = 1, else 0). With ``effect_rotation =
+    (a, p, q, ε)`` (dim k = 2, a point touching a posed body), u is the cause in the
+    effect's own frame, u = [R(−ε y^(ℓ)_a) (y^(k) − (y^(ℓ)_p, y^(ℓ)_q)); w y^(ℓ)].
 
     Attributes
     ----------
     svm : KernelSVM
-        F_u, fitted on the samples T a_c; its σ_s and ν are those of the boundary.
+        F_u, fitted on u of B_ij's samples (and, under a rotating frame, of the surface
+        samples of the module notes); its σ_s and ν are those of the boundary.
     shift : ndarray (dim k, dim ℓ)
         D, the contact frame (zeros: the paper's kernel).
     weight : float
@@ -464,25 +483,17 @@ class ContactFrameSVM:
             raise InvalidInputError(f"weight must be positive, got {self.weight!r}")
         if self.rotation is not None:
             dk, dl = shift.shape
-            rot = tuple(int(r) for r in np.ravel(self.rotation))
-            if dl != 2 or len(rot) != 4 or len(set(rot[:3])) != 3 or not all(
-                    0 <= r < dk for r in rot[:3]) or rot[3] not in (1, -1):
-                raise InvalidInputError(f"rotation must be (a, p, q, sense): 3 distinct indices "
-                                        f"into y^(k) (dim {dk}) and sense +1 or -1, with dim l "
-                                        f"= 2; got {self.rotation!r} with dim l = {dl}")
+            rot = _frame_indices(self.rotation, "rotation", "y^(k)", dk,
+                                 dl == 2, f"dim l = 2 (got {dl})")
             if not np.array_equal(shift, _translation(dk, rot)):
                 raise InvalidInputError("under a rotation the shift must be the translation "
                                         f"D[p, 0] = D[q, 1] = 1 for (a, p, q, sense) = {rot}")
             object.__setattr__(self, "rotation", rot)
         if self.effect_rotation is not None:
             dk, dl = shift.shape
-            rot = tuple(int(r) for r in np.ravel(self.effect_rotation))
-            if self.rotation is not None or dk != 2 or len(rot) != 4 or len(set(rot[:3])) != 3 \
-                    or not all(0 <= r < dl for r in rot[:3]) or rot[3] not in (1, -1):
-                raise InvalidInputError(f"effect_rotation must be (a, p, q, sense): 3 distinct "
-                                        f"indices into y^(l) (dim {dl}) and sense +1 or -1, with "
-                                        f"dim k = 2 and no rotation; got {self.effect_rotation!r}"
-                                        f" with dim k = {dk}")
+            rot = _frame_indices(self.effect_rotation, "effect_rotation", "y^(l)", dl,
+                                 dk == 2 and self.rotation is None,
+                                 f"dim k = 2 (got {dk}) and no rotation")
             if not np.array_equal(shift, _translation(dl, rot).T):
                 raise InvalidInputError("under an effect rotation the shift must be the "
                                         f"translation D[0, p] = D[1, q] = 1 for (a, p, q, sense)"
@@ -606,9 +617,12 @@ class ContactFrameSVM:
         d_c u_c exp(−‖w L − s_c^ℓ‖² / σ_s²); it equals F wherever y^(ℓ) = L (for the
         contour solver, whose kernel form is isotropic in x).
 
-        Under a rotating frame F is no Gaussian expansion on x at any level: the slice is a
-        ContactFrameSVM with the same frame and the w y^(ℓ) block folded into the weights
-        the same way (equal to F wherever y^(ℓ) = L; dim k ≥ 3, so no contour solver).
+        Under the cause's rotating frame F is no Gaussian expansion on x at any level: the
+        slice is a ContactFrameSVM with the same frame and the w y^(ℓ) block folded into the
+        weights the same way (equal to F wherever y^(ℓ) = L; dim k ≥ 3, so no contour
+        solver). Under the effect's own frame u_k is a rigid motion of y^(k) at a fixed L, so
+        the slice is again a :class:`KernelSVM` on x, with support vectors
+        [(L_p, L_q) + R(ε L_a) s_c^k; L].
         """
         dk, dl = self.shift.shape
         level = as_finite_array(level, "level", ndim=1, shape=(dl,))
@@ -635,7 +649,13 @@ class ContactFrameSVM:
         moved to where they are relative to the effect at ``to`` (dim ℓ,): y^(k) + D (to − y^(ℓ))
         under a linear frame, the rigid motion of the effect's frame under an effect rotation
         (u is unchanged either way, up to the w y^(ℓ) block)."""
-        y_k, y_l = np.asarray(y_k, dtype=float), np.asarray(y_l, dtype=float)
+        dk, dl = self.shift.shape
+        y_k = as_finite_array(y_k, "y_k")
+        y_l = as_finite_array(y_l, "y_l")
+        to = as_finite_array(to, "to", ndim=1, shape=(dl,))
+        if y_k.shape[-1:] != (dk,) or y_l.shape[-1:] != (dl,):
+            raise InvalidInputError(f"carry needs y_k (n, {dk}) and y_l (n, {dl}) or ({dl},), "
+                                    f"got shapes {y_k.shape} and {y_l.shape}")
         if self.effect_rotation is None:
             return y_k + (to - y_l) @ self.shift.T
         a, p, q, sense = self.effect_rotation

@@ -597,6 +597,30 @@ def test_bad_input_is_a_clear_error():
         b.curve_for([0.9])
 
 
+
+def test_case3_frames_are_checked_and_survive_a_schema_round_trip(tmp_path):
+    schema = case3_schema(0)
+    hand_tool = next(b for b in schema.boundaries if b.svm.effect_rotation is not None)
+    F = hand_tool.svm
+    loaded = pss.BodySchema.load(schema.save(tmp_path / "case3.schema"))
+    for b, c in zip(schema.boundaries, loaded.boundaries, strict=True):
+        assert (c.svm.rotation, c.svm.effect_rotation) == (b.svm.rotation, b.svm.effect_rotation)
+        np.testing.assert_array_equal(c.value(b.after), b.value(b.after))
+        for curve, other in zip(b.curves, c.curves, strict=True):
+            np.testing.assert_array_equal(other.nodes, curve.nodes)
+    for bad in ((1.7, 0, 2, 1), (True, 0, 2, 1), ("a", 0, 2, 1), (0, 0, 2, 1), (0, 1, 2, 0),
+                (0, 1, 5, 1), (0, 1, 2)):
+        with pytest.raises(InvalidInputError, match="effect_rotation"):
+            ContactFrameSVM(F.svm, F.shift, F.weight, effect_rotation=bad)
+    with pytest.raises(InvalidInputError, match="rotation"):
+        ContactFrameSVM(F.svm, F.shift, F.weight, rotation=(0, 1, 2, 1),
+                        effect_rotation=F.effect_rotation)
+    level = hand_tool.levels[0]
+    for args in (([[0.0, 0.0, 0.0]], level, level), ([[0.0, 0.0]], level, level[:2]),
+                 ([[0.0, np.nan]], level, level)):
+        with pytest.raises(InvalidInputError):
+            F.carry(*args)
+
 def test_polyline_curve_by_hand():
     curve = PolylineCurve([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 2.0, 0.0]], fixed=[0.5])
     assert curve.s_max == 2.0 and curve.length == pytest.approx(3.0)
