@@ -762,11 +762,11 @@ class ModeBoundary:
                                     f"{level!r}")
         curve = self.curves[level]
         y_l = as_finite_array(y_l, "y_l", ndim=1, shape=(len(self.effect_idx),))
-        if getattr(self.svm, "effect_rotation", None) is not None:  # rigidly, with the effect
+        if self.svm.effect_rotation is not None:  # rigidly, with the effect
             if np.array_equal(y_l, curve.fixed):
                 return curve
             return replace(curve, nodes=self.svm.carry(curve.nodes, curve.fixed, y_l), fixed=y_l)
-        move = self.svm.shift @ (y_l - curve.fixed) if hasattr(self.svm, "shift") else 0.0
+        move = self.svm.shift @ (y_l - curve.fixed)
         if not np.any(move):
             return curve
         return replace(curve, nodes=curve.nodes + move, fixed=y_l)
@@ -1233,9 +1233,9 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
                                                          effect_frame=effect_frame)
     effect_rotation = tuple(rotation) if isinstance(rotation, _Effect) else None
     U = _to_u(X, shift, weight, rotation)
+    scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))  # the data scale of u
     if rotation is not None and effect_rotation is None:
         # a posed cause: the contact surface itself, sampled along the pushes
-        scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))
         weight = weight * _SURFACE_WEIGHT
         U = _to_u(X, shift, weight, rotation)
         extra, extra_labels = _surface_samples(Y, mode_of, j, x_idx, dk, shift, weight,
@@ -1243,7 +1243,6 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
         U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
         sigma = _SURFACE_SIGMA * scale_u
     elif effect_rotation is not None:  # a posed effect: its surface sampled along the onsets
-        scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))
         extra, extra_labels = _effect_surface_samples(Y, mode_of == i, t_free, t_contact,
                                                       x_idx, shift, weight, rotation, scale_u)
         U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
