@@ -1,0 +1,167 @@
+"""Learned mode boundaries against another seed's contacts and the true geometry (issue 4).
+
+For each case the schema is learned for seeds 0 … N−1 (``pss_opt.learn``, the problem
+file's schedule). Every boundary F_ij is matched across seeds by the names of its
+coordinates (ground truth: this benchmark may read the world, the learner may not) and
+scored in two ways:
+
+- **held-out accuracy**: F_ij of the training seed on every other seed's B_ij (the free
+  samples must give F > 0, the in-contact ones F < 0), the issue's ≥ 0.95 target. Printed
+  per training seed (mean over the other seeds), with the mean and the worst pair; once on
+  the boundary's own B_ij (onsets and breaks, :func:`pss_opt.learn.fit_boundaries`) and
+  once on the onsets alone (the paper's B_ij, Eq. 3.8: just before and just after each
+  contact starts).
+- **curve nodes**: the signed distance between the cause body placed at each node of
+  z_ij(s) and the effect body at the curve's level, from the world's pymunk shapes; the
+  issue's target is |d| ≤ 0.02 at every node. Printed as the largest and the median
+  |d| per seed.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_boundaries.py [seeds] [cases] [workers]
+
+e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, 1 worker).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+import pss_opt as pss
+from pss_opt.world.geometry import Body, distance
+
+
+def _learn(job: tuple[str, int]):
+    case, seed = job
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        start = time.perf_counter()
+        schema = pss.learn(pss.load_problem(case), seed=seed, progress=False)
+    return schema, time.perf_counter() - start
+
+
+def _named(schema, names: tuple[str, ...]) -> dict[tuple[str, ...], tuple]:
+    """{sorted coordinate names: (boundary, its coordinate names)}."""
+    out = {}
+    for b in schema.boundaries:
+        coords = tuple(names[i] for i in b.x_idx)
+        out[tuple(sorted(coords))] = (b, coords)
+    return out
+
+
+class _Geometry:
+    """The true bodies of a problem, posed from named coordinates."""
+
+    def __init__(self, problem):
+        import pymunk
+
+        space = pymunk.Space()
+        self.bodies = {"hand": Body("hand", problem.hand_shape, space)}
+        self.start = {"hand": np.zeros(3)}
+        for obj in problem.objects:
+            self.bodies[obj.name] = Body(obj.name, obj.shape, space)
+            self.start[obj.name] = np.asarray(obj.start, float)
+
+    def pose(self, body: str, coords: dict[str, float]) -> None:
+        pose = self.start[body].copy()
+        for axis, k in (("x", 0), ("y", 1), ("angle", 2)):
+            if f"{body}.{axis}" in coords:
+                pose[k] = coords[f"{body}.{axis}"]
+        self.bodies[body].set_pose(pose)
+
+    def node_distances(self, b, coords: tuple[str, ...]) -> np.ndarray:
+        """Signed distances of every curve node of boundary ``b`` (all levels)."""
+        dk = len(b.cause_idx)
+        cause, effect = coords[0].split(".")[0], coords[dk].split(".")[0]
+        out = []
+        for curve in b.curves:
+            fixed = dict(zip(coords[dk:], curve.fixed, strict=True))
+            self.pose(effect, fixed)
+            for node in np.atleast_2d(curve.nodes):
+                self.pose(cause, dict(zip(coords[:dk], node, strict=True)))
+                out.append(distance(self.bodies[cause], self.bodies[effect]))
+        return np.array(out)
+
+
+def _onsets(schema, b) -> tuple[np.ndarray, np.ndarray]:
+    """B_ij of the onsets i -> j alone: x just before and just after each contact starts."""
+    modes, y = schema.modes, schema.log.y
+    t = np.array([tr.t for tr in modes.transitions
+                  if (tr.source, tr.target) == (b.source, b.target)], dtype=int)
+    x = list(b.x_idx)
+    return y[t - 1][:, x], y[t][:, x]
+
+
+def _accuracy(b, coords, before, after, other_coords) -> float:
+    order = [other_coords.index(c) for c in coords]
+    return float(np.concatenate([b.value(before[:, order]) > 0,
+                                 b.value(after[:, order]) < 0]).mean())
+
+
+def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
+        workers: int = 1) -> list[dict]:
+    """One row per (case, boundary): held-out accuracies and node distances per seed."""
+    rows = []
+    for case in cases:
+        problem = pss.load_problem(case)
+        jobs = [(case, s) for s in range(seeds)]
+        if workers > 1:
+            with ProcessPoolExecutor(workers) as pool:
+                learned = list(pool.map(_learn, jobs))
+        else:
+            learned = [_learn(job) for job in jobs]
+        named = [_named(schema, problem.make_world(seed=s).observation_names)
+                 for s, (schema, _) in enumerate(learned)]
+        geometry = _Geometry(problem)
+        for key in sorted(set.intersection(*(set(n) for n in named))):
+            accuracy = np.full((seeds, seeds), np.nan)
+            onset = np.full((seeds, seeds), np.nan)
+            nodes = []
+            for train in range(seeds):
+                b, coords = named[train][key]
+                for test in range(seeds):
+                    if test != train:
+                        other, other_coords = named[test][key]
+                        accuracy[train, test] = _accuracy(b, coords, other.before, other.after,
+                                                          other_coords)
+                        onset[train, test] = _accuracy(
+                            b, coords, *_onsets(learned[test][0], other), other_coords)
+                d = np.abs(geometry.node_distances(b, coords))
+                nodes.append((float(d.max()), float(np.median(d))) if len(d) else (np.nan,) * 2)
+            b, coords = named[0][key]
+            dk = len(b.cause_idx)
+            rows.append({
+                "case": case,
+                "boundary": f"{coords[0].split('.')[0]} -> {coords[dk].split('.')[0]}",
+                "per_train": np.nanmean(accuracy, axis=1),
+                "mean": float(np.nanmean(accuracy)), "worst": float(np.nanmin(accuracy)),
+                "onset_per_train": np.nanmean(onset, axis=1),
+                "onset_mean": float(np.nanmean(onset)), "onset_worst": float(np.nanmin(onset)),
+                "node_max": np.array([n[0] for n in nodes]),
+                "node_median": np.array([n[1] for n in nodes]),
+                "learn_s": float(np.median([t for _, t in learned])),
+                "steps": int(learned[0][0].info["exploration_steps"]),
+            })
+    return rows
+
+
+def main() -> None:
+    seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
+    workers = int(sys.argv[3]) if len(sys.argv) > 3 else 1
+    for row in run(seeds, cases, workers):
+        print(f"{row['case']} {row['boundary']}  (exploration {row['steps']} steps, "
+              f"learn median {row['learn_s']:.1f} s)")
+        print(f"  held-out accuracy per training seed: {np.round(row['per_train'], 3)}; "
+              f"mean {row['mean']:.3f}, worst pair {row['worst']:.3f} (target ≥ 0.95)")
+        print(f"  onsets only: {np.round(row['onset_per_train'], 3)}; mean "
+              f"{row['onset_mean']:.3f}, worst pair {row['onset_worst']:.3f}")
+        print(f"  curve nodes |d| max per seed: {np.round(row['node_max'], 4)}; median "
+              f"{np.round(row['node_median'], 4)} (target ≤ 0.02)")
+
+
+if __name__ == "__main__":
+    main()
