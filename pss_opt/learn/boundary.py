@@ -124,7 +124,7 @@ Decisions where the paper is silent:
   (dim y^(k) = 2) have no rotating candidates, so cases 1
   and 2 are unchanged.
 - The effect's own frame (a point touching a posed body, dim y^(k) = 2 < dim y^(ℓ), e.g.
-  case 3's hand → L tool; never in cases 1 and 2, which stay bit-identical):
+  case 3's hand → L tool; never in cases 1 and 2):
 
       u = [R(−ε y^(ℓ)_a) (y^(k) − (y^(ℓ)_p, y^(ℓ)_q));  w y^(ℓ)],  w = 0.3,
 
@@ -219,6 +219,27 @@ Decisions where the paper is silent:
   samples lie within 1.4–6 mm of it, depending on the seed).
   An explicit ``sigma`` gives the paper's kernel on x with that width, no selection;
   ``folds=0`` gives the paper's kernel at the data scale.
+- A point pushing a body free in the plane (dim y^(k) = dim y^(ℓ) = 2 with a contact
+  frame D; case 2's hand → ball) is fitted like a posed cause (above): the contact
+  frame's candidate alone goes through the cross-validation (``cv_accuracy`` reports it;
+  the paper's kernel is not a candidate), and F is trained on B_ij plus the sustained
+  pushes, their free twins and inner twins (:func:`_surface_samples`; σ_s 0.8 × and w
+  0.3 × as there). A free body moves along the contact normal, which is what the twins
+  assume; a body held to a line (case 1's box, dim y^(ℓ) = 1) does not, and keeps the
+  selection above (with the pushes: case 1 hand → box 0.879 → 0.932 held out, but its
+  curve nodes up to 0.11 off the box and push-box 10/10 → 7/10). The B_ij of the
+  selection bullet came from 20,000 babbling steps; on the problem file's schedule
+  (``pss.learn``: 3,000 babbling steps and 1,000 of pushing, the pushes' breaks and
+  re-contacts within 1–3 mm of the ball) the selected model gave 0.809 held out.
+  Measured (``benchmarks/bench_boundaries.py``, full schedule, seeds 0–4, each seed's F
+  on the four other seeds): B_ij 0.809 → 0.938 (worst pair 0.721 → 0.874), its onsets
+  alone (Eq. 3.8) 0.838 → 0.953 (0.755 → 0.926); curve nodes off the contact circle,
+  max per seed 0.0064, 0.0046, 0.0189, 0.0107, 0.0042 → 0.0006, 0.0015, 0.0021, 0.0011,
+  0.0009; planning (seeds 0–9) reach-avoiding and push-ball 10/10 before and after.
+  Seed 4's CV had kept the paper's kernel (0.765 held out, 0.928 now). The onsets still
+  misclassified are before samples within 1 mm of the ball (re-contacts in a push) and
+  after samples 1–10 mm off it (one-step contacts). What did not help: w × 0.1 or 0.5,
+  σ_s × 0.5–0.7 (0.909–0.931 on B_ij); keeping the CV's choice (seed 4 unchanged).
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
   diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
   whatever σ_s is); every cluster of at least
@@ -1037,7 +1058,8 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
 def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int], dk: int,
                      shift: np.ndarray, weight: float, rotation: tuple, scale_u: float
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Extra training samples (u, labels) of a rotating frame (see the module notes).
+    """Extra training samples (u, labels) of a posed cause's rotating frame or a free
+    body's contact frame (see the module notes).
 
     Every sample t in mode j whose next step is in mode j too (the cause still pushes the
     effect, so at t they touch), at most one per grid cell of ``_SURFACE_CELL`` x
@@ -1140,13 +1162,14 @@ def _effect_surface_samples(Y: np.ndarray, free: np.ndarray, t_free: np.ndarray,
 
 
 def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: float, nu: float,
-            solver: str, folds: int, effect_frame: _Effect | None = None
-            ) -> tuple[np.ndarray, float, float, float, tuple | None]:
-    """(D, w, σ_s, CV accuracy, rotation) of the chosen candidate (see the module notes)."""
+            solver: str, folds: int, effect_frame: _Effect | None = None,
+            free_body: bool = False) -> tuple[np.ndarray, float, float, float, tuple | None]:
+    """(D, w, σ_s, CV accuracy, rotation) of the chosen candidate (see the module notes);
+    ``free_body``: the contact frame's candidate only."""
     n, dl = len(before), before.shape[1] - dk
     candidates = [(frame if use_frame else np.zeros((dk, dl)), weight, factor, None)
                   for use_frame, weight, factor in _CANDIDATES
-                  if not (use_frame and frame is None)]
+                  if not (use_frame and frame is None) and not (free_body and not use_frame)]
     if dl == 2 and dk > dl:  # rotating frames (see the module notes)
         rotating = [(_translation(dk, (a, p, q)), weight, factor, (a, p, q, sense))
                     for p in range(dk) for q in range(dk) if p != q
@@ -1225,17 +1248,20 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     if scale == 0.0:
         raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
     shift, weight, cv, rotation = np.zeros((dk, dl)), 1.0, float("nan"), None
+    free_body = False  # a point pushing a body free in the plane (see the module notes)
     if sigma is None:
         sigma = scale
         if folds >= 2 and len(before) >= _CV_MIN_EVENTS and frame is not None:
+            free_body = dk == dl == 2
             shift, weight, sigma, cv, rotation = _select(before, after, dk, frame, scale=scale,
                                                          nu=nu, solver=solver, folds=folds,
-                                                         effect_frame=effect_frame)
+                                                         effect_frame=effect_frame,
+                                                         free_body=free_body)
     effect_rotation = tuple(rotation) if isinstance(rotation, _Effect) else None
     U = _to_u(X, shift, weight, rotation)
     scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))  # the data scale of u
-    if rotation is not None and effect_rotation is None:
-        # a posed cause: the contact surface itself, sampled along the pushes
+    if (rotation is not None and effect_rotation is None) or free_body:
+        # a posed cause or a free body: the contact surface, sampled along the pushes
         weight = weight * _SURFACE_WEIGHT
         U = _to_u(X, shift, weight, rotation)
         extra, extra_labels = _surface_samples(Y, mode_of, j, x_idx, dk, shift, weight,

@@ -374,10 +374,15 @@ def test_model_selection_and_the_papers_kernel():
 
 
 @functools.cache
-def case3_schema(seed: int = 0):
+def full_schema(case: str, seed: int = 0):
+    """``pss.learn`` with the problem file's schedule (what a user gets)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return pss.learn(pss.load_problem("case3"), seed=seed, progress=False)
+        return pss.learn(pss.load_problem(case), seed=seed, progress=False)
+
+
+def case3_schema(seed: int = 0):
+    return full_schema("case3", seed)
 
 
 def l_tool_distance(tool, ball, legs=(0.7, 0.3), thickness=0.04, radius=0.1):
@@ -458,18 +463,81 @@ def test_case3_hand_tool_curve_lies_on_the_l():
         np.testing.assert_allclose(dm, d, atol=1e-9)
 
 
-def case3_held_out(b, test_seed: int, train_seed: int = 0) -> np.ndarray:
-    """Which of another seed's B_ij samples (before, then after) ``b`` classifies right:
-    those of the boundary between the same bodies learned on ``test_seed``."""
-    problem = pss.load_problem("case3")
+def schedule_held_out(case: str, b, test_seed: int, train_seed: int = 0, *,
+                      onsets: bool = False) -> np.ndarray:
+    """Which of another seed's samples (before, then after) ``b`` classifies right: the
+    B_ij of the boundary between the same bodies learned on ``test_seed`` (full schedule),
+    or with ``onsets`` only its onsets (the paper's B_ij, Eq. 3.8)."""
+    problem = pss.load_problem(case)
     train, test = problem.make_world(seed=train_seed), problem.make_world(seed=test_seed)
     key = names(train, b.cause_idx), names(train, b.effect_idx)
-    (other,) = [o for o in case3_schema(test_seed).boundaries
+    schema = full_schema(case, test_seed)
+    (other,) = [o for o in schema.boundaries
                 if (names(test, o.cause_idx), names(test, o.effect_idx)) == key]
     test_x = [test.observation_names[a] for a in other.x_idx]
     order = [test_x.index(train.observation_names[a]) for a in b.x_idx]
-    return np.concatenate([b.value(other.before[:, order]) > 0,
-                           b.value(other.after[:, order]) < 0])
+    before, after = other.before, other.after
+    if onsets:
+        t = np.array([tr.t for tr in schema.modes.transitions
+                      if (tr.source, tr.target) == (other.source, other.target)])
+        before, after = (schema.log.y[t + shift][:, list(other.x_idx)] for shift in (-1, 0))
+    return np.concatenate([b.value(before[:, order]) > 0, b.value(after[:, order]) < 0])
+
+
+def case3_held_out(b, test_seed: int, train_seed: int = 0) -> np.ndarray:
+    return schedule_held_out("case3", b, test_seed, train_seed)
+
+
+# Case 2 on the full schedule (what pss.learn gives): the hand pushes a ball free in the
+# plane, so F is fitted on the sustained pushes too (boundary.py's notes). Measured, seed 0's
+# F on seeds 1-4: onsets 0.968, 0.951, 0.955, 0.974 (before 0.87 over seeds 0-4 -> 0.953);
+# B_ij with the breaks 0.961, 0.946, 0.921, 0.973.
+def test_case2_boundary_on_other_seeds_contacts_full_schedule():
+    (b,) = full_schema("case2", 0).boundaries
+    onsets = [schedule_held_out("case2", b, s, onsets=True) for s in (1, 2, 3, 4)]
+    assert all(len(c) >= 80 for c in onsets)
+    assert np.mean([c.mean() for c in onsets]) >= MIN_ACCURACY
+    assert min(c.mean() for c in onsets) >= 0.93
+    with_breaks = [schedule_held_out("case2", b, s).mean() for s in (1, 2, 3, 4)]
+    assert np.mean(with_breaks) >= 0.94 and min(with_breaks) >= 0.9
+
+
+def test_case2_full_schedule_curve_nodes_lie_on_the_contact_circle():
+    world = pss.load_problem("case2").make_world(seed=0)
+    (b,) = full_schema("case2", 0).boundaries
+    hand = columns(world, b, ("hand.x", "hand.y"))
+    ball = [c - 2 for c in columns(world, b, ("ball.x", "ball.y"))]
+    for curve in b.curves:
+        d = np.linalg.norm(curve.nodes[:, hand] - curve.fixed[ball], axis=1) - 0.15
+        assert np.abs(d).max() < 0.005, d  # measured 0.6 mm (0.6-2.1 mm on seeds 0-4)
+
+
+def test_sustained_pushes_train_a_free_body_only(monkeypatch):
+    """The sustained contacts join B_ij for a point pushing a body free in the plane
+    (case 2's ball), not for a body on a line (case 1's box: it does not move along the
+    contact normal) nor under the paper's kernel (folds=0)."""
+    import pss_opt.learn.boundary as boundary
+
+    calls = []
+    real = boundary._surface_samples
+    monkeypatch.setattr(boundary, "_surface_samples",
+                        lambda *a, **k: calls.append(a[4]) or real(*a, **k))
+    for case, used in (("case2", [2]), ("case1", [])):
+        schema = full_schema(case, 0)
+        calls.clear()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BoundaryWarning)
+            fitted = fit_boundaries(schema.log, schema.modes)
+        assert calls == used, case
+        if case == "case2":
+            assert fitted[0].svm.uses_frame and 0.5 < fitted[0].svm.cv_accuracy <= 1.0
+            np.testing.assert_array_equal(fitted[0].svm.shift, schema.boundaries[0].svm.shift)
+    calls.clear()
+    schema = full_schema("case2", 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        (paper,) = fit_boundaries(schema.log, schema.modes, folds=0)
+    assert calls == [] and not paper.svm.uses_frame
 
 
 # Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.860
