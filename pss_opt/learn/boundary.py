@@ -219,27 +219,35 @@ Decisions where the paper is silent:
   samples lie within 1.4–6 mm of it, depending on the seed).
   An explicit ``sigma`` gives the paper's kernel on x with that width, no selection;
   ``folds=0`` gives the paper's kernel at the data scale.
-- A point pushing a body free in the plane (dim y^(k) = dim y^(ℓ) = 2 with a contact
-  frame D; case 2's hand → ball) is fitted like a posed cause (above): the contact
-  frame's candidate alone goes through the cross-validation (``cv_accuracy`` reports it;
-  the paper's kernel is not a candidate), and F is trained on B_ij plus the sustained
-  pushes, their free twins and inner twins (:func:`_surface_samples`; σ_s 0.8 × and w
-  0.3 × as there). A free body moves along the contact normal, which is what the twins
-  assume; a body held to a line (case 1's box, dim y^(ℓ) = 1) does not, and keeps the
-  selection above (with the pushes: case 1 hand → box 0.879 → 0.932 held out, but its
-  curve nodes up to 0.11 off the box and push-box 10/10 → 7/10). The B_ij of the
-  selection bullet came from 20,000 babbling steps; on the problem file's schedule
-  (``pss.learn``: 3,000 babbling steps and 1,000 of pushing, the pushes' breaks and
-  re-contacts within 1–3 mm of the ball) the selected model gave 0.809 held out.
+- A body that moves wherever its cause pushes it (dim y^(k) = dim y^(ℓ) ≤ 2, positions
+  without a pose, with a contact frame D: case 2's hand → ball in the plane, case 1's box
+  → ball on a line) is fitted
+  like a posed cause (above): the contact frame's candidate alone goes through the
+  cross-validation, on any number of events (``cv_accuracy`` reports it; the paper's
+  kernel is not a candidate), and F is trained on B_ij plus the sustained pushes, their
+  free twins and inner twins (:func:`_surface_samples`; σ_s 0.8 × and w 0.3 × as there).
+  Such a body moves along the contact normal, which is what the twins assume; a body
+  held to a line and pushed by a point in the plane (case 1's hand → box, dim y^(ℓ) = 1
+  < dim y^(k)) does not, and keeps the selection above (with the pushes: held out 0.879 →
+  0.932, but its curve nodes up to 0.11 off the box and push-box 10/10 → 7/10). The
+  selection bullet's figures came from 20,000 babbling steps; on the problem files'
+  schedules (``pss.learn``: 3,400–4,000 steps) the selected models gave case 2 0.809 held
+  out (the pushes' breaks and re-contacts lie within 1–3 mm of the ball) and case 1's box
+  → ball 0.966: 5–11 events, the paper's kernel on x (too few for the selection)
+  separating by the ball's position, seed 0's F < 0 from 4 cm behind the ball on.
   Measured (``benchmarks/bench_boundaries.py``, full schedule, seeds 0–4, each seed's F
-  on the four other seeds): B_ij 0.809 → 0.938 (worst pair 0.721 → 0.874), its onsets
-  alone (Eq. 3.8) 0.838 → 0.953 (0.755 → 0.926); curve nodes off the contact circle,
-  max per seed 0.0064, 0.0046, 0.0189, 0.0107, 0.0042 → 0.0006, 0.0015, 0.0021, 0.0011,
-  0.0009; planning (seeds 0–9) reach-avoiding and push-ball 10/10 before and after.
-  Seed 4's CV had kept the paper's kernel (0.765 held out, 0.928 now). The onsets still
-  misclassified are before samples within 1 mm of the ball (re-contacts in a push) and
-  after samples 1–10 mm off it (one-step contacts). What did not help: w × 0.1 or 0.5,
-  σ_s × 0.5–0.7 (0.909–0.931 on B_ij); keeping the CV's choice (seed 4 unchanged).
+  on the four other seeds):
+
+  * case 2 hand → ball: B_ij 0.809 → 0.938 (worst pair 0.721 → 0.874), its onsets alone
+    (Eq. 3.8) 0.838 → 0.953 (0.755 → 0.926); curve nodes off the contact circle, max
+    per seed 0.0064, 0.0046, 0.0189, 0.0107, 0.0042 → 0.0006, 0.0015, 0.0021, 0.0011,
+    0.0009. Seed 4's CV had kept the paper's kernel (0.765 held out, 0.928 now). The
+    onsets still misclassified are before samples within 1 mm of the ball (re-contacts
+    in a push) and after samples 1–10 mm off it (one-step contacts). What did not help:
+    w × 0.1 or 0.5, σ_s × 0.5–0.7 (0.909–0.931 on B_ij); keeping the CV's choice.
+  * case 1 box → ball: 0.966 (worst pair 0.786) → 1.000 on every pair; nodes within
+    0.1 mm (were 0.7–2 mm).
+  * planning (seeds 0–9): cases 1 and 2, all five tasks 10/10 before and after.
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
   diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
   whatever σ_s is); every cluster of at least
@@ -840,7 +848,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         Folds of the model selection (≥ 2), or 0: no selection, the paper's kernel on x
         with σ_s = sqrt(tr Cov(B_ij)). Boundaries with fewer than 15 events, or without a
         contact frame (fewer than max(10, 2 dim k dim ℓ) logged contact steps), are not
-        selected on.
+        selected on; one whose effect has as many coordinates as its cause (at most 2)
+        takes its contact frame (with any number of events, see the module notes).
     breaks : bool
         Also use contact breaks j → i (labels swapped) as boundary data.
     min_events : int
@@ -1248,11 +1257,12 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     if scale == 0.0:
         raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
     shift, weight, cv, rotation = np.zeros((dk, dl)), 1.0, float("nan"), None
-    free_body = False  # a point pushing a body free in the plane (see the module notes)
+    # a body that moves wherever the cause pushes it (as many coordinates, no pose; the
+    # module notes)
+    free_body = sigma is None and folds >= 2 and frame is not None and dk == dl <= 2
     if sigma is None:
         sigma = scale
-        if folds >= 2 and len(before) >= _CV_MIN_EVENTS and frame is not None:
-            free_body = dk == dl == 2
+        if folds >= 2 and (len(before) >= _CV_MIN_EVENTS or free_body) and frame is not None:
             shift, weight, sigma, cv, rotation = _select(before, after, dk, frame, scale=scale,
                                                          nu=nu, solver=solver, folds=folds,
                                                          effect_frame=effect_frame,

@@ -433,8 +433,11 @@ def learned_instances(problem: str, schema, *, label: str = "", seed: int = 0,
 
     svm
         Each boundary's B_ij (Eq. 3.8): samples just before (+1) and just after (−1)
-        contact, with the learned σ_s and ν; ``formulation`` (default None: each solver's
-        own) as in :func:`~pss_opt.opt.fit_svm`.
+        contact, in the learner's kernel coordinates, with the learned σ_s and ν;
+        ``formulation`` (default None: each solver's own) as in
+        :func:`~pss_opt.opt.fit_svm`. Boundaries the learner also trains on sustained
+        contacts (posed causes, a posed effect, an effect with as many coordinates as its
+        cause: :mod:`pss_opt.learn.boundary`) give the paper's B_ij problem alone.
     contour
         Each fitted 2-D boundary curve z_ij(s) at each level: the learned F_ij, the level
         as the fixed coordinates, and the learned nodes with the interior ones displaced by

@@ -512,17 +512,42 @@ def test_case2_full_schedule_curve_nodes_lie_on_the_contact_circle():
         assert np.abs(d).max() < 0.005, d  # measured 0.6 mm (0.6-2.1 mm on seeds 0-4)
 
 
+# Case 1 on the full schedule: box -> ball (5-11 events per seed) 1.000 on every pair of
+# seeds 0-4 (0.966 with the paper's kernel on x); hand -> box 0.85-0.96 per pair.
+def test_case1_box_ball_on_other_seeds_contacts_full_schedule():
+    world = pss.load_problem("case1").make_world(seed=0)
+    (b,) = [b for b in full_schema("case1", 0).boundaries
+            if names(world, b.cause_idx) == ("box.x",)]
+    for seed in (1, 2, 3, 4):
+        correct = schedule_held_out("case1", b, seed, onsets=True)
+        assert len(correct) >= 10 and correct.mean() >= MIN_ACCURACY, (seed, correct.mean())
+    ball = columns(world, b, ("ball.x",))[0] - 1
+    for curve in b.curves:  # the box's face 0.2 + the ball's radius 0.1 from the ball
+        np.testing.assert_allclose(curve.fixed[ball] - curve.nodes[:, 0], 0.3, atol=1e-3)
+
+
+@pytest.mark.xfail(strict=True, reason="case 1 hand -> box on the full schedule: 0.964, "
+                   "0.879, 0.870, 0.854 on seeds 1-4's onsets (39-51 events per seed; issue #4)")
+def test_case1_hand_box_reaches_the_target_on_the_full_schedule():
+    world = pss.load_problem("case1").make_world(seed=0)
+    (b,) = [b for b in full_schema("case1", 0).boundaries
+            if names(world, b.cause_idx) == ("hand.x", "hand.y")]
+    for seed in (1, 2, 3, 4):
+        assert schedule_held_out("case1", b, seed, onsets=True).mean() >= MIN_ACCURACY
+
+
 def test_sustained_pushes_train_a_free_body_only(monkeypatch):
-    """The sustained contacts join B_ij for a point pushing a body free in the plane
-    (case 2's ball), not for a body on a line (case 1's box: it does not move along the
-    contact normal) nor under the paper's kernel (folds=0)."""
+    """The sustained contacts join B_ij for a body with as many coordinates as its cause
+    (case 2's ball pushed by the hand, case 1's ball pushed by the box along their line),
+    not for a point in the plane pushing a body held to a line (case 1's hand -> box: the
+    box does not move along the contact normal) nor under the paper's kernel (folds=0)."""
     import pss_opt.learn.boundary as boundary
 
     calls = []
     real = boundary._surface_samples
     monkeypatch.setattr(boundary, "_surface_samples",
                         lambda *a, **k: calls.append(a[4]) or real(*a, **k))
-    for case, used in (("case2", [2]), ("case1", [])):
+    for case, used in (("case2", [2]), ("case1", [1])):
         schema = full_schema(case, 0)
         calls.clear()
         with warnings.catch_warnings():

@@ -211,13 +211,20 @@ def test_learned_svm_instances_reproduce_the_learned_boundaries(schema):
         assert inst.name.startswith("case1 F_") and inst.size == 2 * boundary.n_events
         assert (labels > 0).sum() == len(boundary.before)
         assert inst.options == {"sigma": boundary.svm.sigma, "nu": boundary.svm.nu}
+        # A body with as many coordinates as its cause (case 1's ball pushed by the box)
+        # is fitted on its sustained pushes too (learn/boundary.py's notes): the instance
+        # is B_ij alone, the paper's problem. The others are the learner's own problem.
+        own = len(boundary.cause_idx) != len(boundary.effect_idx)
+        x = np.vstack([boundary.before, boundary.after])
         for solver in ("clarabel", "casadi"):
             row = table.row(inst.name, solver)
             assert row.ok
-            # the learner fitted the same problem (in its kernel coordinates u = T x)
-            x = np.vstack([boundary.before, boundary.after])
-            np.testing.assert_allclose(row.solution.decision_function(X),
-                                       boundary.value(x), atol=1e-6)
+            f = row.solution.decision_function(X)
+            if own:  # the same problem, in the learner's kernel coordinates u = T x
+                np.testing.assert_allclose(f, boundary.value(x), atol=1e-6)
+            else:  # B_ij alone separates as the learned F does
+                assert np.mean(np.sign(f) == np.sign(boundary.value(x))) >= 0.9
+    assert {len(b.cause_idx) != len(b.effect_idx) for b in schema.boundaries} == {True, False}
 
 
 def test_learned_contour_keep_step_and_ellipsoid_instances(schema):
