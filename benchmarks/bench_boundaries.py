@@ -103,7 +103,8 @@ def _accuracy(b, coords, before, after, other_coords) -> float:
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
         workers: int = 1) -> list[dict]:
-    """One row per (case, boundary): held-out accuracies and node distances per seed."""
+    """One row per (case, boundary): held-out accuracies and node distances per seed (a
+    boundary some seed did not learn: a row naming those seeds)."""
     rows = []
     for case in cases:
         problem = pss.load_problem(case)
@@ -116,6 +117,10 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
         named = [_named(schema, problem.make_world(seed=s).observation_names)
                  for s, (schema, _) in enumerate(learned)]
         geometry = _Geometry(problem)
+        for key in sorted(set.union(*(set(n) for n in named))
+                          - set.intersection(*(set(n) for n in named))):
+            rows.append({"case": case, "boundary": " + ".join(key),
+                         "missing_on": [s for s, n in enumerate(named) if key not in n]})
         for key in sorted(set.intersection(*(set(n) for n in named))):
             accuracy = np.full((seeds, seeds), np.nan)
             onset = np.full((seeds, seeds), np.nan)
@@ -153,6 +158,10 @@ def main() -> None:
     cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
     workers = int(sys.argv[3]) if len(sys.argv) > 3 else 1
     for row in run(seeds, cases, workers):
+        if "missing_on" in row:
+            print(f"{row['case']} boundary in {row['boundary']}: not learned on seeds "
+                  f"{row['missing_on']}, not scored")
+            continue
         print(f"{row['case']} {row['boundary']}  (exploration {row['steps']} steps, "
               f"learn median {row['learn_s']:.1f} s)")
         print(f"  held-out accuracy per training seed: {np.round(row['per_train'], 3)}; "

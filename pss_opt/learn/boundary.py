@@ -206,7 +206,9 @@ Decisions where the paper is silent:
   default is kept unless the other classifies more of the held-out folds' samples by
   more than one paired standard error, sqrt(#samples the two classify differently) /
   #samples: on few events CV is noise (boundaries of fewer than 15 events are not
-  selected on; a point touching a posed body uses the effect's frame, see above). Measured with
+  selected on; a point touching a posed body uses the effect's frame, see above; a body
+  with as many coordinates as its cause, at most 2, its contact frame on any number of
+  events, see below). Measured with
   20,000 babbling steps, trained on one seed and tested on the onsets of three others
   (with the t − 2 rule): case 1 hand → box 0.91 → 0.93–0.95, case 2 hand → ball
   0.94 → 0.95–0.96 (test seed 1: 0.97 and 0.96). What did not help: a smaller σ_s on x
@@ -246,7 +248,11 @@ Decisions where the paper is silent:
     in a push) and after samples 1–10 mm off it (one-step contacts). What did not help:
     w × 0.1 or 0.5, σ_s × 0.5–0.7 (0.909–0.931 on B_ij); keeping the CV's choice.
   * case 1 box → ball: 0.966 (worst pair 0.786) → 1.000 on every pair; nodes within
-    0.1 mm (were 0.7–2 mm).
+    0.1 mm (were 0.7–2 mm). Every onset has the ball at its start (1.6), so the data
+    scale of u is ~1 cm and σ_s 8–11 mm: F < 0 only for overlaps of 0–19 mm (seed 0) to
+    0–31 mm (seed 1), and beyond the ball positions the pushes reached (2.02–2.04) F has
+    no zero (as the paper's kernel on x, which interpolates between seen ball positions
+    only). Both lie outside what pushing the box produces (the task's target 1.9 is inside).
   * planning (seeds 0–9): cases 1 and 2, all five tasks 10/10 before and after.
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
   diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
@@ -849,7 +855,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         with σ_s = sqrt(tr Cov(B_ij)). Boundaries with fewer than 15 events, or without a
         contact frame (fewer than max(10, 2 dim k dim ℓ) logged contact steps), are not
         selected on; one whose effect has as many coordinates as its cause (at most 2)
-        takes its contact frame (with any number of events, see the module notes).
+        takes its contact frame on any number of events, when ``folds`` ≥ 2, ``sigma`` is
+        None and the frame exists (see the module notes).
     breaks : bool
         Also use contact breaks j → i (labels swapped) as boundary data.
     min_events : int
@@ -1267,6 +1274,7 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
                                                          nu=nu, solver=solver, folds=folds,
                                                          effect_frame=effect_frame,
                                                          free_body=free_body)
+            free_body = free_body and bool(np.any(shift != 0))  # not if every CV fit failed
     effect_rotation = tuple(rotation) if isinstance(rotation, _Effect) else None
     U = _to_u(X, shift, weight, rotation)
     scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))  # the data scale of u
