@@ -577,7 +577,7 @@ class ContactFrameSVM:
     def _rot(self):
         """The rotating frame for :func:`_to_u`: the cause's, the effect's (tagged), or None."""
         if self.effect_rotation is not None:
-            return _Effect(self.effect_rotation)
+            return _Effect(*self.effect_rotation)
         return self.rotation
 
     @property
@@ -996,7 +996,7 @@ def _steadiest_frame(x0: np.ndarray, x1: np.ndarray) -> _Effect:
     best, frame = np.inf, None
     for a, p, q, sense in [(a, p, q, sense) for p in range(dl) for q in range(dl) if p != q
                            for a in range(dl) if a not in (p, q) for sense in (1, -1)]:
-        cand = _Effect((a, p, q, sense))
+        cand = _Effect(a, p, q, sense)
         moved = np.mean(np.sum((_to_u(x1, shift, 1.0, cand)[:, :2]
                                 - _to_u(x0, shift, 1.0, cand)[:, :2]) ** 2, axis=1))
         if moved < best:
@@ -1009,10 +1009,22 @@ def _rest(dk: int, rotation: tuple[int, ...]) -> list[int]:
     return [r for r in range(dk) if r not in rotation[1:3]]
 
 
-class _Effect(tuple):
-    """(a, p, q, ε) of the effect's own rotating frame, indices into y^(ℓ) (see :func:`_to_u`)."""
+@dataclass(frozen=True)
+class _Effect:
+    """(a, p, q, ε) of the effect's own rotating frame, indices into y^(ℓ) (see :func:`_to_u`).
 
-    __slots__ = ()
+    Not a tuple, so that it cannot turn into a cause's frame by accident: ``tuple(...)``
+    or unpacking raise; :attr:`indices` gives the plain tuple that is stored.
+    """
+
+    a: int
+    p: int
+    q: int
+    sense: int
+
+    @property
+    def indices(self) -> tuple[int, int, int, int]:
+        return self.a, self.p, self.q, self.sense
 
 
 def _translation(dk: int, rotation: tuple[int, ...]) -> np.ndarray:
@@ -1023,11 +1035,11 @@ def _translation(dk: int, rotation: tuple[int, ...]) -> np.ndarray:
 
 
 def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
-          rotation: tuple[int, int, int, int] | None = None) -> np.ndarray:
+          rotation: tuple[int, int, int, int] | _Effect | None = None) -> np.ndarray:
     """u(x) for rows x = [y^(k); y^(ℓ)] (:class:`ContactFrameSVM`)."""
     dk = shift.shape[0]
     if isinstance(rotation, _Effect):  # u = [R(−ε y^(ℓ)_a)(y^(k) − (y^(ℓ)_p, y^(ℓ)_q)); w y^(ℓ)]
-        a, p, q, sense = rotation
+        a, p, q, sense = rotation.indices
         c, s = np.cos(points[..., dk + a]), sense * np.sin(points[..., dk + a])
         d0, d1 = points[..., 0] - points[..., dk + p], points[..., 1] - points[..., dk + q]
         return np.concatenate([np.stack([c * d0 + s * d1, -s * d0 + c * d1], axis=-1),
@@ -1044,11 +1056,12 @@ def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
 
 
 def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
-                       rotation: tuple[int, int, int, int]) -> np.ndarray:
+                       rotation: tuple[int, int, int, int] | _Effect) -> np.ndarray:
     """∂u/∂x (n, d, d) of the rotating frame at rows ``points`` (n, d)."""
-    a, p, q, sense = rotation
+    effect = isinstance(rotation, _Effect)
+    a, p, q, sense = rotation.indices if effect else rotation
     n, d = points.shape
-    if isinstance(rotation, _Effect):
+    if effect:
         a, p, q = dk + a, dk + p, dk + q
         c, s = np.cos(points[:, a]), sense * np.sin(points[:, a])
         d0, d1 = points[:, 0] - points[:, p], points[:, 1] - points[:, q]
@@ -1201,7 +1214,7 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
             rotating = [rotating[r] for r in np.argsort(score, kind="stable")[::-1][:_SCREEN_KEEP]]
         candidates += rotating
     if effect_frame is not None:  # a point touching a posed body: the effect's own frame
-        candidates = [(_translation(dl, effect_frame).T, weight, factor, effect_frame)
+        candidates = [(_translation(dl, effect_frame.indices).T, weight, factor, effect_frame)
                       for weight, factor in _EFFECT]
     chosen, default = None, None
     for candidate in candidates:
@@ -1275,7 +1288,7 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
                                                          effect_frame=effect_frame,
                                                          free_body=free_body)
             free_body = free_body and bool(np.any(shift != 0))  # not if every CV fit failed
-    effect_rotation = tuple(rotation) if isinstance(rotation, _Effect) else None
+    effect_rotation = rotation.indices if isinstance(rotation, _Effect) else None
     U = _to_u(X, shift, weight, rotation)
     scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))  # the data scale of u
     if (rotation is not None and effect_rotation is None) or free_body:

@@ -846,11 +846,11 @@ def test_effect_frame_from_motion_gradient_slice_casadi_and_store(tmp_path, orde
     before, after, x0, x1 = posed_contacts(order=order, swap=swap)
     angle, x, y = order.index(2), order.index(0), order.index(1)
     frame = _steadiest_frame(x0, x1)
-    assert tuple(frame) == ((angle, y, x, -1) if swap else (angle, x, y, 1))
-    shift = _translation(3, frame).T
+    assert frame.indices == ((angle, y, x, -1) if swap else (angle, x, y, 1))
+    shift = _translation(3, frame.indices).T
     u = _to_u(np.vstack([before, after]), shift, 0.01, frame)
     F = ContactFrameSVM(pss.opt.fit_svm(u, np.repeat([1.0, -1.0], len(before)), sigma=0.1,
-                                        nu=1000.0), shift, 0.01, effect_rotation=tuple(frame))
+                                        nu=1000.0), shift, 0.01, effect_rotation=frame.indices)
     assert F.uses_frame and "effect" in repr(F)
     b2, a2, _, _ = posed_contacts(seed=1, order=order, swap=swap)
     correct = np.concatenate([F.decision_function(b2) > 0, F.decision_function(a2) < 0])
@@ -1029,8 +1029,10 @@ def test_surface_samples_of_the_effects_own_frame():
     Y = np.array(rows)
     mode_of = np.array([1, 2, 2, 1, 2, 2, 1, 1, 1])
     t_free, t_contact = np.array([0, 3, 6]), np.array([1, 4, 4])  # the last is no onset
-    rotation = _Effect((2, 0, 1, 1))
-    shift, weight, scale = _translation(3, rotation).T, 0.3, 0.2
+    rotation = _Effect(2, 0, 1, 1)
+    with pytest.raises(TypeError):  # not a tuple: no silent loss of the effect-frame tag
+        tuple(rotation)
+    shift, weight, scale = _translation(3, rotation.indices).T, 0.3, 0.2
     u, labels = _effect_surface_samples(Y, mode_of == 1, t_free, t_contact, [0, 1, 2, 3, 4],
                                         shift, weight, rotation, scale)
     np.testing.assert_allclose(_to_u(Y[1], shift, weight, rotation)[:2], [0.0, 0.008],
