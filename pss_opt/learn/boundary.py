@@ -631,18 +631,12 @@ class ContactFrameSVM:
                                     f"({self.n_features_in_}, 1), got {getattr(x, 'shape', x)}")
         if self._rot is None:
             return self.svm.casadi_expr(ca.mtimes(ca.DM(self.transform_matrix), x))
-        if self.effect_rotation is not None:
-            (a, p, q, sense), (dk, dl) = self.effect_rotation, self.shift.shape
-            c, s = ca.cos(x[dk + a]), sense * ca.sin(x[dk + a])
-            d0, d1 = x[0] - x[dk + p], x[1] - x[dk + q]
-            return self.svm.casadi_expr(ca.vertcat(c * d0 + s * d1, -s * d0 + c * d1,
-                                                   *[self.weight * x[dk + r] for r in range(dl)]))
-        dk, (a, p, q, sense) = self.shift.shape[0], self.rotation
+        a, (i0, i1), (p, q), sense, others = _layout(self._rot, self.shift.shape[0],
+                                                     self.n_features_in_)
         c, s = ca.cos(x[a]), sense * ca.sin(x[a])
-        d0, d1 = x[dk] - x[p], x[dk + 1] - x[q]
-        rest = [x[r] for r in _rest(dk, self.rotation)] + [x[dk], x[dk + 1]]
+        d0, d1 = x[i0] - x[p], x[i1] - x[q]
         return self.svm.casadi_expr(ca.vertcat(c * d0 + s * d1, -s * d0 + c * d1,
-                                               *[self.weight * r for r in rest]))
+                                               *[self.weight * x[r] for r in others]))
 
     def slice(self, level) -> KernelSVM | ContactFrameSVM:
         """F_ij restricted to y^(ℓ) = ``level``, as a Gaussian expansion on x.
@@ -1034,23 +1028,28 @@ def _translation(dk: int, rotation: tuple[int, ...]) -> np.ndarray:
     return D
 
 
+def _layout(rotation: tuple[int, int, int, int] | _Effect, dk: int, d: int):
+    """Columns of x for either rotating frame, u = [R(−ε x_a)(x_(i0, i1) − x_(p, q));
+    w x_others]: (a, (i0, i1), (p, q), ε, others). The cause's frame turns the effect's
+    point about the cause's origin (others: the cause's other coordinates, then y^(ℓ));
+    the effect's frame turns the cause's point about the effect's origin (others: y^(ℓ))."""
+    if isinstance(rotation, _Effect):
+        a, p, q, sense = rotation.indices
+        return dk + a, (0, 1), (dk + p, dk + q), sense, list(range(dk, d))
+    a, p, q, sense = rotation
+    return a, (dk, dk + 1), (p, q), sense, _rest(dk, rotation) + list(range(dk, d))
+
+
 def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
           rotation: tuple[int, int, int, int] | _Effect | None = None) -> np.ndarray:
     """u(x) for rows x = [y^(k); y^(ℓ)] (:class:`ContactFrameSVM`)."""
     dk = shift.shape[0]
-    if isinstance(rotation, _Effect):  # u = [R(−ε y^(ℓ)_a)(y^(k) − (y^(ℓ)_p, y^(ℓ)_q)); w y^(ℓ)]
-        a, p, q, sense = rotation.indices
-        c, s = np.cos(points[..., dk + a]), sense * np.sin(points[..., dk + a])
-        d0, d1 = points[..., 0] - points[..., dk + p], points[..., 1] - points[..., dk + q]
-        return np.concatenate([np.stack([c * d0 + s * d1, -s * d0 + c * d1], axis=-1),
-                               weight * points[..., dk:]], axis=-1)
     if rotation is not None:
-        a, p, q, sense = rotation
+        a, (i0, i1), (p, q), sense, others = _layout(rotation, dk, points.shape[-1])
         c, s = np.cos(points[..., a]), sense * np.sin(points[..., a])
-        d0, d1 = points[..., dk] - points[..., p], points[..., dk + 1] - points[..., q]
-        rest = _rest(dk, rotation)
+        d0, d1 = points[..., i0] - points[..., p], points[..., i1] - points[..., q]
         return np.concatenate([np.stack([c * d0 + s * d1, -s * d0 + c * d1], axis=-1),
-                               weight * points[..., rest], weight * points[..., dk:]], axis=-1)
+                               weight * points[..., others]], axis=-1)
     return np.concatenate([points[..., :dk] - points[..., dk:] @ shift.T,
                            weight * points[..., dk:]], axis=-1)
 
@@ -1058,29 +1057,16 @@ def _to_u(points: np.ndarray, shift: np.ndarray, weight: float,
 def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
                        rotation: tuple[int, int, int, int] | _Effect) -> np.ndarray:
     """∂u/∂x (n, d, d) of the rotating frame at rows ``points`` (n, d)."""
-    effect = isinstance(rotation, _Effect)
-    a, p, q, sense = rotation.indices if effect else rotation
     n, d = points.shape
-    if effect:
-        a, p, q = dk + a, dk + p, dk + q
-        c, s = np.cos(points[:, a]), sense * np.sin(points[:, a])
-        d0, d1 = points[:, 0] - points[:, p], points[:, 1] - points[:, q]
-        J = np.zeros((n, d, d))
-        J[:, 0, 0], J[:, 0, 1], J[:, 0, p], J[:, 0, q] = c, s, -c, -s
-        J[:, 1, 0], J[:, 1, 1], J[:, 1, p], J[:, 1, q] = -s, c, s, -c
-        J[:, 0, a] += sense * (-s * d0 + c * d1)
-        J[:, 1, a] += sense * (-c * d0 - s * d1)
-        J[:, np.arange(2, d), np.arange(2, d)] = weight
-        return J
+    a, (i0, i1), (p, q), sense, others = _layout(rotation, dk, d)
     c, s = np.cos(points[:, a]), sense * np.sin(points[:, a])
-    d0, d1 = points[:, dk] - points[:, p], points[:, dk + 1] - points[:, q]
+    d0, d1 = points[:, i0] - points[:, p], points[:, i1] - points[:, q]
     J = np.zeros((n, d, d))
-    J[:, 0, dk], J[:, 0, dk + 1], J[:, 0, p], J[:, 0, q] = c, s, -c, -s
-    J[:, 1, dk], J[:, 1, dk + 1], J[:, 1, p], J[:, 1, q] = -s, c, s, -c
+    J[:, 0, i0], J[:, 0, i1], J[:, 0, p], J[:, 0, q] = c, s, -c, -s
+    J[:, 1, i0], J[:, 1, i1], J[:, 1, p], J[:, 1, q] = -s, c, s, -c
     J[:, 0, a] += sense * (-s * d0 + c * d1)
     J[:, 1, a] += sense * (-c * d0 - s * d1)
-    rest = _rest(dk, rotation) + [dk, dk + 1]
-    J[:, np.arange(2, d), rest] = weight
+    J[:, np.arange(2, d), others] = weight
     return J
 
 
