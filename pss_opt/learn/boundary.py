@@ -207,8 +207,8 @@ Decisions where the paper is silent:
   more than one paired standard error, sqrt(#samples the two classify differently) /
   #samples: on few events CV is noise (boundaries of fewer than 15 events are not
   selected on; a point touching a posed body uses the effect's frame, see above; a body
-  with as many coordinates as its cause, at most 2, its contact frame on any number of
-  events, see below). Measured with
+  with as many coordinates as its cause, at most 2, or held to a line, its contact frame
+  on any number of events, see below). Measured with
   20,000 babbling steps, trained on one seed and tested on the onsets of three others
   (with the t − 2 rule): case 1 hand → box 0.91 → 0.93–0.95, case 2 hand → ball
   0.94 → 0.95–0.96 (test seed 1: 0.97 and 0.96). What did not help: a smaller σ_s on x
@@ -228,10 +228,7 @@ Decisions where the paper is silent:
   cross-validation, on any number of events (``cv_accuracy`` reports it; the paper's
   kernel is not a candidate), and F is trained on B_ij plus the sustained pushes, their
   free twins and inner twins (:func:`_surface_samples`; σ_s 0.8 × and w 0.3 × as there).
-  Such a body moves along the contact normal, which is what the twins assume; a body
-  held to a line and pushed by a point in the plane (case 1's hand → box, dim y^(ℓ) = 1
-  < dim y^(k)) does not, and keeps the selection above (with the pushes: held out 0.879 →
-  0.932, but its curve nodes up to 0.11 off the box and push-box 10/10 → 7/10). The
+  Such a body moves along the contact normal, which is what the twins assume. The
   selection bullet's figures came from 20,000 babbling steps; on the problem files'
   schedules (``pss.learn``: 3,400–4,000 steps) the selected models gave case 2 0.809 held
   out (the pushes' breaks and re-contacts lie within 1–3 mm of the ball) and case 1's box
@@ -254,6 +251,32 @@ Decisions where the paper is silent:
     no zero (as the paper's kernel on x, which interpolates between seen ball positions
     only). Both lie outside what pushing the box produces (the task's target 1.9 is inside).
   * planning (seeds 0–9): cases 1 and 2, all five tasks 10/10 before and after.
+
+  A body held to a line and pushed by a point in the plane (dim y^(ℓ) = 1, dim y^(k) = 2:
+  case 1's hand → box) is fitted the same way, with one more set of samples. It moves
+  along its line, the contact normal of the faces that move it (the box's sides), so the
+  twins hold there; its faces across the line never move it (pressing the box's top moves
+  nothing), so no event or push tells where they are. F = 0 over them is held by the
+  logged samples of mode i within ``_SURFACE_NEAR`` (0.3) × the data scale of u of a kept
+  push, one per grid cell of 0.02 × it, as +1 samples (:func:`_surface_samples` with
+  ``free``). Measured (``bench_boundaries.py``, seeds 0–4): held out 0.879 → 0.935 (worst
+  pair 0.826 → 0.883), onsets alone 0.877 → 0.946 (0.833 → 0.889); curve nodes on the
+  side faces (below the top), max per seed 0.0091, 0.0164, 0.0335, 0.0078, 0.0316 →
+  0.0018, 0.0011, 0.0020, 0.0024, 0.0017, and over the top, which no push touches, all
+  nodes within 0.030, 0.021, 0.067, 0.003, 0.026 (seed 2: its 7 free samples above the
+  top's right half lie 8–11 cm above it). With the pushes alone (session 6) 0.932, but
+  the curve over the top floated up to 0.11 off and push-box fell to 7/10: the hand
+  stalled at the box's top-left corner, where the route on F = 0 turns closer than the
+  kept margin; the planner now slides along F's level set there
+  (``pss_opt.plan.planner``, ``_Run._along_route``), and push-box is 10/10 on seeds 0–9
+  (72.8 steps, was 75.1); cases 2 and 3 plan bit-identically (seeds 0–9). The misses
+  left: after samples 2–7 mm off the box (it slid on after the push; a classifier that
+  knows the box and calls contact within 0.1 mm gets 0.98–1.00 per seed), contacts on
+  the right face (2–5 onsets per seed) and free samples 1–3 mm off the left face. What did
+  not help: σ_s 0.5, 0.65, 1 × the data scale (onsets 0.944, 0.950, 0.943; nodes over the
+  top up to 0.19, 0.073, 0.090), D snapped to the nearest axis (0.949, worst pair 0.854),
+  free samples within 1 × the data scale (0.944), an inner-twin tube of 0.03 or 0.05 ×
+  (0.945).
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
   diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
   whatever σ_s is); every cluster of at least
@@ -351,6 +374,9 @@ _SURFACE_CELL, _SURFACE_OFFSET, _SURFACE_SIGMA = 0.05, 0.005, 0.8
 # ... and inner twins these x the data scale inward, while no logged sample lies within this x
 # the data scale of the way in; w is this x the selected w
 _SURFACE_DEPTH, _SURFACE_TUBE, _SURFACE_WEIGHT = (0.2, 0.4, 0.6, 0.8, 1.0), 0.1, 0.3
+# ... and for a body held to a line, the logged free samples within this x the data scale of a
+# push, one per grid cell of this x it
+_SURFACE_NEAR, _SURFACE_FREE_CELL = 0.3, 0.02
 # The effect's own frame is fitted on B_ij plus, per onset, a free twin this x the data scale of
 # u back along the cause's relative step and inner twins these x it forward while no logged
 # sample lies within this x it of the way in, and the logged free samples within this x it of
@@ -1071,8 +1097,8 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
 
 
 def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int], dk: int,
-                     shift: np.ndarray, weight: float, rotation: tuple, scale_u: float
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     shift: np.ndarray, weight: float, rotation: tuple, scale_u: float,
+                     free: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Extra training samples (u, labels) of a posed cause's rotating frame or a free
     body's contact frame (see the module notes).
 
@@ -1083,7 +1109,10 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     body moves along the contact normal, away from the cause), labelled +1; then inner
     twins, the effect moved ``_SURFACE_DEPTH`` x ``scale_u`` against that step, labelled −1,
     as deep as no logged sample (of any mode) lies within ``_SURFACE_TUBE`` x ``scale_u`` of
-    them, one per grid cell. Distances and cells are in the rotated block u[:2].
+    them, one per grid cell. With ``free`` (the rows of mode i), the logged samples of
+    mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push, one per grid cell of
+    ``_SURFACE_FREE_CELL`` x ``scale_u``, are +1 samples too. Distances and cells are in
+    the rotated block u[:2].
     """
     t = np.flatnonzero(mode_of[1:-1] == j) + 1
     t = t[mode_of[t + 1] == j]
@@ -1105,8 +1134,13 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     inner = _inner_twins(inward, _SURFACE_DEPTH, _SURFACE_TUBE * scale_u,
                          _to_u(Y[:, x_idx], shift, weight, rotation), U.shape[1])
     inner = inner[_one_per_cell(inner, _SURFACE_CELL * scale_u)]
-    return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner]),
-            np.repeat([-1.0, 1.0, -1.0], [len(keep), len(keep), len(inner)]))
+    logged = np.empty((0, U.shape[1]))
+    if free is not None and len(keep):
+        logged = _to_u(Y[free][:, x_idx], shift, weight, rotation)
+        logged = logged[cKDTree(U[keep, :2]).query(logged[:, :2])[0] < _SURFACE_NEAR * scale_u]
+        logged = logged[_one_per_cell(logged, _SURFACE_FREE_CELL * scale_u)]
+    return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner, logged]),
+            np.repeat([-1.0, 1.0, -1.0, 1.0], [len(keep), len(keep), len(inner), len(logged)]))
 
 
 def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
@@ -1263,9 +1297,11 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     if scale == 0.0:
         raise InvalidInputError(f"boundary {i} -> {j}: all samples are identical")
     shift, weight, cv, rotation = np.zeros((dk, dl)), 1.0, float("nan"), None
-    # a body that moves wherever the cause pushes it (as many coordinates, no pose; the
-    # module notes)
-    free_body = sigma is None and folds >= 2 and frame is not None and dk == dl <= 2
+    # a body that moves wherever the cause pushes it (as many coordinates, no pose), or one
+    # held to a line and pushed by a point in the plane (the module notes)
+    line_body = dl == 1 and dk == 2
+    free_body = sigma is None and folds >= 2 and frame is not None and (dk == dl <= 2
+                                                                         or line_body)
     if sigma is None:
         sigma = scale
         if folds >= 2 and (len(before) >= _CV_MIN_EVENTS or free_body) and frame is not None:
@@ -1278,11 +1314,13 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     U = _to_u(X, shift, weight, rotation)
     scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))  # the data scale of u
     if (rotation is not None and effect_rotation is None) or free_body:
-        # a posed cause or a free body: the contact surface, sampled along the pushes
+        # a posed cause or a free or line-held body: the contact surface, sampled along
+        # the pushes
         weight = weight * _SURFACE_WEIGHT
         U = _to_u(X, shift, weight, rotation)
         extra, extra_labels = _surface_samples(Y, mode_of, j, x_idx, dk, shift, weight,
-                                               rotation, scale_u)
+                                               rotation, scale_u,
+                                               mode_of == i if line_body else None)
         U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
         sigma = _SURFACE_SIGMA * scale_u
     elif effect_rotation is not None:  # a posed effect: its surface sampled along the onsets

@@ -437,7 +437,8 @@ def learned_instances(problem: str, schema, *, label: str = "", seed: int = 0,
         ``formulation`` (default None: each solver's own) as in
         :func:`~pss_opt.opt.fit_svm`. Boundaries the learner also trains on sustained
         contacts (posed causes, a posed effect, an effect with as many coordinates as its
-        cause: :mod:`pss_opt.learn.boundary`) give the paper's B_ij problem alone.
+        cause or held to a line: :mod:`pss_opt.learn.boundary`) give the paper's B_ij
+        problem alone.
     contour
         Each fitted 2-D boundary curve z_ij(s) at each level: the learned F_ij, the level
         as the fixed coordinates, and the learned nodes with the interior ones displaced by

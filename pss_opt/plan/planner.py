@@ -1050,7 +1050,11 @@ class _Run:
     def _along_route(self, b, rows, step, position, goal) -> np.ndarray:
         """Toward the subgoal along the curve of the planned level, carried to the
         current level (:meth:`Planner._transport`): where the bodies are now, the curve
-        of their own level may cover only the part of the boundary seen there."""
+        of their own level may cover only the part of the boundary seen there. Where the
+        kept step toward the route's next points makes little progress (the route turns a
+        corner closer than the margin ε_b allows), the tip slides along F's level set
+        through it instead, the way the route runs (case 1 seeds 2, 5, 8: the hand stalled
+        for 570 steps at the box's top-left corner)."""
         route = self._route(b)
         i_now, i_goal = _nearest(route, position), _nearest(route, goal)
         if i_now == i_goal:
@@ -1065,7 +1069,14 @@ class _Run:
         norm = float(np.linalg.norm(heading))
         if norm == 0.0:
             return step
-        return self._keep(self.p.gamma * heading / norm, rows)[0]
+        kept = self._keep(self.p.gamma * heading / norm, rows)[0]
+        if float(kept @ heading) >= 0.3 * self.p.gamma * norm:
+            return kept
+        # The way to the route's next point cuts a corner of the kept margin (the route
+        # runs on F = 0, the tip is held ε_b off it): along F's level set through the tip,
+        # the way the route runs here.
+        found = self._level_set(b, route[i_now + int(np.sign(i_goal - i_now))] - route[i_now])
+        return kept if found is None else self._keep(self.p.gamma * found[0], rows)[0]
 
     def _beyond(self, b, rows, route, i_end, step, position, goal) -> np.ndarray | None:
         """Past the end of the route, where the kept step makes little progress toward a

@@ -206,10 +206,16 @@ def test_case1_learned_curves_start_and_end_on_the_contacts(seed):
     for curve in b.curves:
         d = rounded_box_distance(curve.nodes[:, hand], np.array([curve.fixed[0], 0.15]),
                                  np.array([0.2, 0.15]), 0.05)
-        # Measured: ≤ 0.051 (F = 0 over the never-touched top at box 0.814, seed 0); before:
-        # an end 0.07 off the box past the data (seed 0), or with samples carried along D
-        # but the widest gap cut, a curve under the box, 0.087 inside the floor (seed 2).
-        assert np.abs(d).max() < 0.06, (curve.fixed, np.round(d, 3))
+        # Measured: on the side faces (below the box's top, y < 0.3) ≤ 0.007; over the top,
+        # which no push touches (pressing it moves nothing), ≤ 0.067 (seed 2 at box 0.645:
+        # its 7 free samples above the top's right half lie 8-11 cm above it, so nothing
+        # holds F = 0 down there; before the free samples and pushes joined B_ij, ≤ 0.051
+        # with the sides ≤ 0.034); before that: an end 0.07 off the box past the data
+        # (seed 0), or with samples carried along D but the widest gap cut, a curve under
+        # the box, 0.087 inside the floor (seed 2).
+        side = curve.nodes[:, hand[1]] < 0.3
+        assert np.abs(d[side]).max() < 0.01, (curve.fixed, np.round(d, 3))
+        assert np.abs(d).max() < 0.075, (curve.fixed, np.round(d, 3))
         # every contact, carried along the contact frame to this level
         carried = b.after[:, :2] + (curve.fixed - b.after[:, 2:]) @ b.svm.shift.T
         ends = np.linalg.norm(curve.nodes[[0, -1], None] - carried[None], axis=2).min(axis=1)
@@ -347,8 +353,9 @@ def test_slices_and_casadi_expression_equal_the_boundary(case):
         x = np.hstack([b.after[:30, :dk] + 0.01, np.broadcast_to(level, (30, len(level)))])
         np.testing.assert_allclose(at_level.decision_function(x), b.value(x), rtol=1e-9,
                                    atol=1e-12)
-        np.testing.assert_allclose(at_level.gradient(x)[:, :dk], b.gradient(x)[:, :dk],
-                                   rtol=1e-9, atol=1e-12)
+        gradient = b.gradient(x)[:, :dk]  # cancellation: absolute to its scale
+        np.testing.assert_allclose(at_level.gradient(x)[:, :dk], gradient, rtol=1e-9,
+                                   atol=1e-12 * np.abs(gradient).max())
     symbol = ca.SX.sym("x", b.svm.n_features_in_)
     f = ca.Function("f", [symbol], [b.svm.casadi_expr(symbol)])
     x0 = b.after[0] + 0.01
@@ -513,7 +520,20 @@ def test_case2_full_schedule_curve_nodes_lie_on_the_contact_circle():
 
 
 # Case 1 on the full schedule: box -> ball (5-11 events per seed) 1.000 on every pair of
-# seeds 0-4 (0.966 with the paper's kernel on x); hand -> box 0.85-0.96 per pair.
+# seeds 0-4 (0.966 with the paper's kernel on x); hand -> box 0.89-0.98 per pair on the
+# onsets (0.83-0.96 before its pushes and free samples joined B_ij).
+def test_case1_hand_box_on_other_seeds_contacts_full_schedule():
+    world = pss.load_problem("case1").make_world(seed=0)
+    (b,) = [b for b in full_schema("case1", 0).boundaries
+            if names(world, b.cause_idx) == ("hand.x", "hand.y")]
+    onsets = [schedule_held_out("case1", b, s, onsets=True) for s in (1, 2, 3, 4)]
+    # measured 0.982, 0.955, 0.944, 0.979 (mean 0.965; before 0.964, 0.879, 0.870, 0.854)
+    assert np.mean([c.mean() for c in onsets]) >= MIN_ACCURACY
+    assert min(c.mean() for c in onsets) >= 0.93
+    with_breaks = [schedule_held_out("case1", b, s).mean() for s in (1, 2, 3, 4)]
+    assert np.mean(with_breaks) >= 0.93  # measured 0.949 (before 0.893)
+
+
 def test_case1_box_ball_on_other_seeds_contacts_full_schedule():
     world = pss.load_problem("case1").make_world(seed=0)
     (b,) = [b for b in full_schema("case1", 0).boundaries
@@ -526,8 +546,10 @@ def test_case1_box_ball_on_other_seeds_contacts_full_schedule():
         np.testing.assert_allclose(curve.fixed[ball] - curve.nodes[:, 0], 0.3, atol=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="case 1 hand -> box on the full schedule: 0.964, "
-                   "0.879, 0.870, 0.854 on seeds 1-4's onsets (39-51 events per seed; issue #4)")
+@pytest.mark.xfail(strict=True, reason="case 1 hand -> box on the full schedule: 0.982, "
+                   "0.955, 0.944, 0.979 on seeds 1-4's onsets (before its pushes and free "
+                   "samples joined B_ij: 0.964, 0.879, 0.870, 0.854; 39-51 events per seed, "
+                   "the right face touched 2-5 times; issue #4)")
 def test_case1_hand_box_reaches_the_target_on_the_full_schedule():
     world = pss.load_problem("case1").make_world(seed=0)
     (b,) = [b for b in full_schema("case1", 0).boundaries
@@ -538,16 +560,16 @@ def test_case1_hand_box_reaches_the_target_on_the_full_schedule():
 
 def test_sustained_pushes_train_a_free_body_only(monkeypatch):
     """The sustained contacts join B_ij for a body with as many coordinates as its cause
-    (case 2's ball pushed by the hand, case 1's ball pushed by the box along their line),
-    not for a point in the plane pushing a body held to a line (case 1's hand -> box: the
-    box does not move along the contact normal) nor under the paper's kernel (folds=0)."""
+    (case 2's ball pushed by the hand, case 1's ball pushed by the box along their line)
+    and, with the free samples near them, for a point in the plane pushing a body held to
+    a line (case 1's hand -> box), not under the paper's kernel (folds=0)."""
     import pss_opt.learn.boundary as boundary
 
     calls = []
     real = boundary._surface_samples
     monkeypatch.setattr(boundary, "_surface_samples",
-                        lambda *a, **k: calls.append(a[4]) or real(*a, **k))
-    for case, used in (("case2", [2]), ("case1", [1])):
+                        lambda *a, **k: calls.append((a[4], a[9] is not None)) or real(*a, **k))
+    for case, used in (("case2", [(2, False)]), ("case1", [(2, True), (1, False)])):
         schema = full_schema(case, 0)
         calls.clear()
         with warnings.catch_warnings():
@@ -613,9 +635,12 @@ def test_parameter_inverts_point(case):
                     n, len(curve.fixed)))]))
                 np.testing.assert_allclose(u1[:, :2], u0[:, :2], atol=1e-12)
             if len(b.cause_idx) >= 2:  # the curve follows F = 0
+                # measured ≤ 0.013: case 1's chords across the box's top corners (≤ 0.010
+                # before its pushes and free samples joined B_ij, which turn F = 0 sharper
+                # there)
                 x = np.hstack([points, np.broadcast_to(curve.fixed, (13, len(curve.fixed)))])
                 assert np.max(np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)) \
-                    < 0.01
+                    < 0.015
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])

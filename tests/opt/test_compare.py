@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import matplotlib
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 
 import pss_opt as pss
 from pss_opt.errors import PssError
+from pss_opt.learn import fit_boundaries
 from pss_opt.opt import Status, available_solvers
 from pss_opt.opt import compare as cmp
 from pss_opt.opt.keep_step import BoundaryRows
@@ -203,28 +205,33 @@ def test_keep_step_sweep_rows_and_feasible_origin():
 # --- instances from a learned schema ----------------------------------------------------------
 
 def test_learned_svm_instances_reproduce_the_learned_boundaries(schema):
-    instances = cmp.learned_instances("svm", schema, label="case1")
-    assert len(instances) == len(schema.boundaries)
-    table = cmp.compare(instances, solvers=["clarabel", "casadi"], repeats=1)
-    for inst, boundary in zip(instances, schema.boundaries):
-        X, labels = inst.args
-        assert inst.name.startswith("case1 F_") and inst.size == 2 * boundary.n_events
-        assert (labels > 0).sum() == len(boundary.before)
-        assert inst.options == {"sigma": boundary.svm.sigma, "nu": boundary.svm.nu}
-        # A body with as many coordinates as its cause (case 1's ball pushed by the box)
-        # is fitted on its sustained pushes too (learn/boundary.py's notes): the instance
-        # is B_ij alone, the paper's problem. The others are the learner's own problem.
-        own = len(boundary.cause_idx) != len(boundary.effect_idx)
-        x = np.vstack([boundary.before, boundary.after])
-        for solver in ("clarabel", "casadi"):
-            row = table.row(inst.name, solver)
-            assert row.ok
-            f = row.solution.decision_function(X)
-            if own:  # the same problem, in the learner's kernel coordinates u = T x
-                np.testing.assert_allclose(f, boundary.value(x), atol=1e-6)
-            else:  # B_ij alone separates as the learned F does
-                assert np.mean(np.sign(f) == np.sign(boundary.value(x))) >= 0.9
-    assert {len(b.cause_idx) != len(b.effect_idx) for b in schema.boundaries} == {True, False}
+    """The instances are B_ij alone (Eq. 3.8). Case 1's boundaries are trained on their
+    sustained pushes too (learn/boundary.py's notes), so B_ij alone separates about as
+    the learned F does; boundaries fitted on B_ij alone (the paper's kernel, folds=0)
+    are the same problem and reproduce exactly."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        paper = replace(schema, boundaries=tuple(fit_boundaries(schema.log, schema.modes,
+                                                                folds=0)))
+    for learned, exact in ((schema, False), (paper, True)):
+        instances = cmp.learned_instances("svm", learned, label="case1")
+        assert len(instances) == len(learned.boundaries) == 2
+        table = cmp.compare(instances, solvers=["clarabel", "casadi"], repeats=1)
+        for inst, boundary in zip(instances, learned.boundaries):
+            X, labels = inst.args
+            assert inst.name.startswith("case1 F_") and inst.size == 2 * boundary.n_events
+            assert (labels > 0).sum() == len(boundary.before)
+            assert inst.options == {"sigma": boundary.svm.sigma, "nu": boundary.svm.nu}
+            x = np.vstack([boundary.before, boundary.after])
+            for solver in ("clarabel", "casadi"):
+                row = table.row(inst.name, solver)
+                assert row.ok
+                f = row.solution.decision_function(X)
+                if exact:  # the same problem, in the learner's kernel coordinates u = T x
+                    np.testing.assert_allclose(f, boundary.value(x), atol=1e-6)
+                else:
+                    assert np.mean(np.sign(f) == np.sign(boundary.value(x))) >= 0.9
+                    assert np.abs(f - boundary.value(x)).max() > 1e-3  # not the same problem
 
 
 def test_learned_contour_keep_step_and_ellipsoid_instances(schema):

@@ -127,7 +127,7 @@ def test_case2_push_ball_goes_straight(case2):
 
 
 @pytest.mark.parametrize("case, seed, name", [
-    ("case1", 2, "push-box"),  # the way crosses the box's never-touched top (Run._slide)
+    ("case1", 2, "push-box"),  # crosses the never-touched top (Run._slide, Run._along_route)
     ("case1", 3, "push-box"),  # the curve covers the left face only (Run._pushing_contact)
     ("case1", 7, "push-box"),  # the learned F = 0 lies off the box (Run._deeper)
     ("case2", 3, "push-ball"),  # passes the target sideways with steering gain 2
