@@ -16,9 +16,13 @@ scored in two ways:
   issue's target is |d| ≤ 0.02 at every node. Printed as the largest and the median
   |d| per seed.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_boundaries.py [seeds] [cases] [workers]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_boundaries.py [seeds] [cases] \
+        [workers] [steps]
 
 e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, 1 worker).
+``steps`` multiplies the schedule's stages' steps, one factor for all or one per stage
+(``bench_boundaries.py 5 case1 2 4,1,1``: four times the babbling): how the figures
+depend on how much the exploration saw (the problem files keep the paper's schedules).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
@@ -34,12 +39,25 @@ import pss_opt as pss
 from pss_opt.world.geometry import Body, distance
 
 
-def _learn(job: tuple[str, int]):
-    case, seed = job
+def _problem(case: str, steps: tuple[float, ...] = (1.0,)):
+    """The problem file with its stages' steps multiplied by ``steps`` (one factor or one
+    per stage)."""
+    problem = pss.load_problem(case)
+    factors = steps * len(problem.schedule) if len(steps) == 1 else steps
+    if len(factors) != len(problem.schedule):
+        raise SystemExit(f"{case} has {len(problem.schedule)} stages: give 1 or "
+                         f"{len(problem.schedule)} step factors, not {len(steps)}")
+    return replace(problem, schedule=tuple(
+        replace(stage, steps=round(stage.steps * f)) for stage, f in zip(problem.schedule,
+                                                                           factors)))
+
+
+def _learn(job: tuple[str, int, tuple[float, ...]]):
+    case, seed, steps = job
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         start = time.perf_counter()
-        schema = pss.learn(pss.load_problem(case), seed=seed, progress=False)
+        schema = pss.learn(_problem(case, steps), seed=seed, progress=False)
     return schema, time.perf_counter() - start
 
 
@@ -102,13 +120,14 @@ def _accuracy(b, coords, before, after, other_coords) -> float:
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        workers: int = 1) -> list[dict]:
+        workers: int = 1, steps: tuple[float, ...] = (1.0,)) -> list[dict]:
     """One row per (case, boundary): held-out accuracies and node distances per seed (a
-    boundary some seed did not learn: a row naming those seeds)."""
+    boundary some seed did not learn: a row naming those seeds); ``steps`` as in the
+    module notes."""
     rows = []
     for case in cases:
-        problem = pss.load_problem(case)
-        jobs = [(case, s) for s in range(seeds)]
+        problem = _problem(case, steps)
+        jobs = [(case, s, steps) for s in range(seeds)]
         if workers > 1:
             with ProcessPoolExecutor(workers) as pool:
                 learned = list(pool.map(_learn, jobs))
@@ -157,7 +176,8 @@ def main() -> None:
     seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
     workers = int(sys.argv[3]) if len(sys.argv) > 3 else 1
-    for row in run(seeds, cases, workers):
+    steps = tuple(map(float, sys.argv[4].split(","))) if len(sys.argv) > 4 else (1.0,)
+    for row in run(seeds, cases, workers, steps):
         if "missing_on" in row:
             print(f"{row['case']} boundary in {row['boundary']}: not learned on seeds "
                   f"{row['missing_on']}, not scored")

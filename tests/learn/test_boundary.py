@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -381,11 +382,16 @@ def test_model_selection_and_the_papers_kernel():
 
 
 @functools.cache
-def full_schema(case: str, seed: int = 0):
-    """``pss.learn`` with the problem file's schedule (what a user gets)."""
+def full_schema(case: str, seed: int = 0, babbling: int = 1):
+    """``pss.learn`` with the problem file's schedule (what a user gets), its babbling
+    stages ``babbling`` times as long."""
+    problem = pss.load_problem(case)
+    problem = replace(problem, schedule=tuple(
+        replace(stage, steps=stage.steps * babbling) if stage.kind == "babble" else stage
+        for stage in problem.schedule))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return pss.learn(pss.load_problem(case), seed=seed, progress=False)
+        return pss.learn(problem, seed=seed, progress=False)
 
 
 def case3_schema(seed: int = 0):
@@ -471,14 +477,15 @@ def test_case3_hand_tool_curve_lies_on_the_l():
 
 
 def schedule_held_out(case: str, b, test_seed: int, train_seed: int = 0, *,
-                      onsets: bool = False) -> np.ndarray:
+                      onsets: bool = False, babbling: int = 1) -> np.ndarray:
     """Which of another seed's samples (before, then after) ``b`` classifies right: the
-    B_ij of the boundary between the same bodies learned on ``test_seed`` (full schedule),
-    or with ``onsets`` only its onsets (the paper's B_ij, Eq. 3.8)."""
+    B_ij of the boundary between the same bodies learned on ``test_seed`` (full schedule,
+    ``babbling`` as in :func:`full_schema`), or with ``onsets`` only its onsets (the
+    paper's B_ij, Eq. 3.8)."""
     problem = pss.load_problem(case)
     train, test = problem.make_world(seed=train_seed), problem.make_world(seed=test_seed)
     key = names(train, b.cause_idx), names(train, b.effect_idx)
-    schema = full_schema(case, test_seed)
+    schema = full_schema(case, test_seed, babbling)
     (other,) = [o for o in schema.boundaries
                 if (names(test, o.cause_idx), names(test, o.effect_idx)) == key]
     test_x = [test.observation_names[a] for a in other.x_idx]
@@ -556,6 +563,22 @@ def test_case1_hand_box_reaches_the_target_on_the_full_schedule():
             if names(world, b.cause_idx) == ("hand.x", "hand.y")]
     for seed in (1, 2, 3, 4):
         assert schedule_held_out("case1", b, seed, onsets=True).mean() >= MIN_ACCURACY
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_boundaries_reach_the_target_with_four_times_the_babbling(case):
+    """The schedule with its babbling four times as long (12,000 steps instead of the
+    paper's 3,000): every hand boundary of seed 0 classifies the onsets of each of seeds
+    1-4 (Eq. 3.8) with >= 95 % accuracy. On the paper's schedule the box's right face and
+    the ball's far side are touched a few times per seed (see the tests above)."""
+    world = pss.load_problem(case).make_world(seed=0)
+    (b,) = [b for b in full_schema(case, 0, babbling=4).boundaries
+            if names(world, b.cause_idx) == ("hand.x", "hand.y")]
+    for seed in (1, 2, 3, 4):
+        # measured (bench_boundaries.py 5 caseN 2 4,1,...): every pair of seeds 0-4 >= 0.954
+        # (case 1) and >= 0.962 (case 2); mean 0.967 and 0.974
+        correct = schedule_held_out(case, b, seed, onsets=True, babbling=4)
+        assert correct.mean() >= MIN_ACCURACY, (seed, correct.mean())
 
 
 def test_sustained_pushes_train_a_free_body_only(monkeypatch):
