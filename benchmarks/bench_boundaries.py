@@ -47,6 +47,9 @@ def _problem(case: str, steps: tuple[float, ...] = (1.0,)):
     if len(factors) != len(problem.schedule):
         raise SystemExit(f"{case} has {len(problem.schedule)} stages: give 1 or "
                          f"{len(problem.schedule)} step factors, not {len(steps)}")
+    if any(round(stage.steps * f) < 1 for stage, f in zip(problem.schedule, factors)):
+        raise SystemExit(f"step factors {steps} leave a stage of {case} without steps: give "
+                         f"factors > 0 large enough for one step")
     return replace(problem, schedule=tuple(
         replace(stage, steps=round(stage.steps * f)) for stage, f in zip(problem.schedule,
                                                                            factors)))

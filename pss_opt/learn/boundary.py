@@ -210,7 +210,8 @@ Decisions where the paper is silent:
   with as many coordinates as its cause, at most 2, or held to a line, its contact frame
   on any number of events, see below). Measured with
   20,000 babbling steps, trained on one seed and tested on the onsets of three others
-  (with the t − 2 rule): case 1 hand → box 0.91 → 0.93–0.95, case 2 hand → ball
+  (with the t − 2 rule): case 1 hand → box 0.91 → 0.93–0.95 (it is now fitted as a body
+  held to a line, below), case 2 hand → ball
   0.94 → 0.95–0.96 (test seed 1: 0.97 and 0.96). What did not help: a smaller σ_s on x
   (0.1–0.3 on case 1: 0.88–0.91 against 0.91 at the data scale 0.34), ν from 10 to 10⁵
   (< 1 point), on x a CV-chosen offset of F's zero level or all sustained-contact
@@ -253,30 +254,40 @@ Decisions where the paper is silent:
   * planning (seeds 0–9): cases 1 and 2, all five tasks 10/10 before and after.
 
   A body held to a line and pushed by a point in the plane (dim y^(ℓ) = 1, dim y^(k) = 2:
-  case 1's hand → box) is fitted the same way, with one more set of samples. It moves
-  along its line, the contact normal of the faces that move it (the box's sides), so the
-  twins hold there; its faces across the line never move it (pressing the box's top moves
-  nothing), so no event or push tells where they are. F = 0 over them is held by the
-  logged samples of mode i within ``_SURFACE_NEAR`` (0.3) × the data scale of u of a kept
-  push, one per grid cell of 0.02 × it, as +1 samples (:func:`_surface_samples` with
-  ``free``). Measured (``bench_boundaries.py``, seeds 0–4): held out 0.879 → 0.935 (worst
-  pair 0.826 → 0.883), onsets alone 0.877 → 0.946 (0.833 → 0.889); curve nodes on the
-  side faces (below the top), max per seed 0.0091, 0.0164, 0.0335, 0.0078, 0.0316 →
-  0.0018, 0.0011, 0.0020, 0.0024, 0.0017, and over the top, which no push touches, all
-  nodes within 0.030, 0.021, 0.067, 0.003, 0.026 (seed 2: its 7 free samples above the
-  top's right half lie 8–11 cm above it). With the pushes alone (session 6) 0.932, but
-  the curve over the top floated up to 0.11 off and push-box fell to 7/10: the hand
-  stalled at the box's top-left corner, where the route on F = 0 turns closer than the
-  kept margin; the planner now slides along F's level set there
-  (``pss_opt.plan.planner``, ``_Run._along_route``), and push-box is 10/10 on seeds 0–9
-  (72.8 steps, was 75.1); cases 2 and 3 plan bit-identically (seeds 0–9). The misses
-  left: after samples 2–7 mm off the box (it slid on after the push; a classifier that
-  knows the box and calls contact within 0.1 mm gets 0.98–1.00 per seed), contacts on
-  the right face (2–5 onsets per seed) and free samples 1–3 mm off the left face. What did
-  not help: σ_s 0.5, 0.65, 1 × the data scale (onsets 0.944, 0.950, 0.943; nodes over the
-  top up to 0.19, 0.073, 0.090), D snapped to the nearest axis (0.949, worst pair 0.854),
-  free samples within 1 × the data scale (0.944), an inner-twin tube of 0.03 or 0.05 ×
-  (0.945).
+  case 1's hand → box; the rule reads dimensions only) is fitted the same way, with two
+  more sets of samples. It moves along its line, the contact normal of the faces that move
+  it (the box's sides), so the twins hold there; its faces across the line never move it
+  (pressing the box's top moves nothing), so no event or push tells where they are.
+  F = 0 over them is held from outside by the logged samples of mode i within
+  ``_SURFACE_NEAR`` (1) × the data scale of u of a kept push, one per grid cell of 0.02 ×
+  it (+1), and from inside by the hand's *blocked steps* (:func:`_blocked_steps`: the
+  joints moved less than half the commanded Δθ, the arm stopped against something; not
+  at a joint limit): twins 0.05 and 0.1 × the data scale along the hand's commanded
+  motion J Δθ (the learned kinematics, ``fit_boundaries(kinematics=)``), −1, each kept
+  only within 0.1 × it of a push or an inner twin (the floor stops the hand too, beside
+  the box: with the blocked steps near a push kept instead, the floor's twins cost reach
+  and push-box 2 of 10 seeds each).
+  Measured (``bench_boundaries.py``, seeds 0–4; nodes and planning seeds 0–9): held out
+  0.879 → 0.936 (worst pair 0.826 → 0.883), onsets alone 0.877 → 0.943 (0.833 → 0.889);
+  curve nodes on the side faces within 3.6 mm on every seed (were up to 44 mm), and all
+  nodes, max per seed, 0.051, 0.016, 0.034, 0.008, 0.032, 0.024, 0.148, 0.046, 0.037,
+  0.026 → 0.006, 0.024, 0.076, 0.002, 0.023, 0.004, 0.021, 0.040, 0.029, 0.006: the rest
+  lie over the top where a seed has no sample (seed 2: 7 free samples above the top's
+  right half, 8–11 cm above it, and no blocked step there). Planning (seeds 0–9): reach,
+  push-box and push-ball-with-box 10/10 as before, push-box 65.5 steps (was 75.1), with
+  the planner's slide along F's level set where the route turns a corner closer than the
+  kept margin (``pss_opt.plan.planner``, ``_Run._along_route``; without it seed 2's
+  push-box stalls). The misses left: after samples 2–7 mm off the box (it slid on after
+  the push; a classifier that knows the box and calls contact within 0.1 mm gets
+  0.98–1.00 per seed), contacts on the right face (2–5 onsets per seed) and free samples
+  1–3 mm off the left face. Measured variants: the pushes and twins alone, held out
+  0.932 and onsets 0.946, but nodes over the top up to 0.072 (seeds 0–4) and 0.20 (seeds
+  5–9), and push-box 9/10 even with the slide (seed 5); free samples within 0.3 × and no
+  blocked steps, 0.935 and 0.946, nodes up to 0.143 (seed 8); blocked twins kept within
+  0.2 ×, nodes within 0.02 on 8 of 10 seeds but seed 0's push-box took 557 of 600 steps;
+  σ_s 0.5, 0.65, 1 × the data scale (onsets 0.944, 0.950, 0.943; nodes over the top up to
+  0.19); D snapped to the nearest axis (0.949, worst pair 0.854; the polar frame is tilted
+  2–9° from the line by the arm's arc).
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
   diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
   whatever σ_s is); every cluster of at least
@@ -353,7 +364,7 @@ from ..opt import BoundaryCurve, KernelSVM, fit_contour, fit_svm
 from ..opt._base import as_finite_array
 from .log import ExplorationLog
 from .modes import ModeStructure
-from .motion_map import polar_gain
+from .motion_map import MotionMap, polar_gain
 
 __all__ = ["BoundaryWarning", "ContactFrameSVM", "ModeBoundary", "PolylineCurve",
            "fit_boundaries"]
@@ -375,8 +386,11 @@ _SURFACE_CELL, _SURFACE_OFFSET, _SURFACE_SIGMA = 0.05, 0.005, 0.8
 # the data scale of the way in; w is this x the selected w
 _SURFACE_DEPTH, _SURFACE_TUBE, _SURFACE_WEIGHT = (0.2, 0.4, 0.6, 0.8, 1.0), 0.1, 0.3
 # ... and for a body held to a line, the logged free samples within this x the data scale of a
-# push, one per grid cell of this x it
-_SURFACE_NEAR, _SURFACE_FREE_CELL = 0.3, 0.02
+# push, one per grid cell of this x it, and inner twins these x it along the hand's commanded
+# motion at its blocked steps there while no logged sample lies within this x it of the way in
+_SURFACE_NEAR, _SURFACE_FREE_CELL = 1.0, 0.02
+_BLOCKED_DEPTH, _BLOCKED_TUBE = (0.05, 0.1), 0.03
+_BLOCKED_NEAR = 0.1  # ... each kept within this x it of a push or an inner twin
 # The effect's own frame is fitted on B_ij plus, per onset, a free twin this x the data scale of
 # u back along the cause's relative step and inner twins these x it forward while no logged
 # sample lies within this x it of the way in, and the logged free samples within this x it of
@@ -853,7 +867,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
                    level_width: float | None = None,
                    min_level_events: int = 10, n_nodes: int = 9, alpha_ext: float = 1.0,
                    alpha_int: float = 0.3, contour_solver: str = "sqp",
-                   strict: bool = False) -> tuple[ModeBoundary, ...]:
+                   strict: bool = False, kinematics: MotionMap | None = None
+                   ) -> tuple[ModeBoundary, ...]:
     """Fit F_ij (Eq. 3.8–3.12) and its curves z_ij(s) (section 3.5) for every observed onset.
 
     Parameters
@@ -874,9 +889,10 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         Folds of the model selection (≥ 2), or 0: no selection, the paper's kernel on x
         with σ_s = sqrt(tr Cov(B_ij)). Boundaries with fewer than 15 events, or without a
         contact frame (fewer than max(10, 2 dim k dim ℓ) logged contact steps), are not
-        selected on; one whose effect has as many coordinates as its cause (at most 2)
-        takes its contact frame on any number of events, when ``folds`` ≥ 2, ``sigma`` is
-        None and the frame exists (see the module notes).
+        selected on; one whose effect has as many coordinates as its cause (at most 2),
+        or one coordinate against the cause's two (a body held to a line), takes its
+        contact frame on any number of events, when ``folds`` ≥ 2, ``sigma`` is None and
+        the frame exists (see the module notes; the rule reads dimensions only).
     breaks : bool
         Also use contact breaks j → i (labels swapped) as boundary data.
     min_events : int
@@ -894,6 +910,10 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
     strict : bool
         Raise :class:`InvalidInputError` instead of warning when a boundary or a level is
         skipped.
+    kinematics : MotionMap, optional
+        The learned G_{θ,hand} (``BodySchema.kinematics``). With it and an
+        :class:`ExplorationLog`, the hand's blocked steps near the pushes of a body held to
+        a line give samples inside it (see the module notes); ``pss.learn`` passes it.
 
     Returns
     -------
@@ -926,7 +946,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
                    min_level_events=min_level_events, n_nodes=int(n_nodes),
                    alpha_ext=alpha_ext, alpha_int=alpha_int, contour_solver=contour_solver,
                    strict=strict)
-
+    blocked = (_blocked_steps(log, kinematics)
+               if kinematics is not None and isinstance(log, ExplorationLog) else None)
     boundaries = []
     for (i, j), (t_free, t_contact, sure) in _events(modes, breaks).items():
         if len(t_free) < min_events:
@@ -935,11 +956,15 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
             continue
         cause, effect = modes.modes[j][-2:]
         frame = _contact_frame(Y, modes, cause, effect)
+        pressed = None
+        if blocked is not None and cause == 0:  # the hand's (group 0's) commanded motion
+            near = np.isin(modes.mode_of[blocked[0]], (i, -1))  # the hand alone, or nothing
+            pressed = (blocked[0][near], blocked[1][near])
         boundaries.append(_fit_one(Y, i, j, cause, effect, modes.groups[cause],
                                    modes.groups[effect], t_free, t_contact, sure, frame,
                                    mode_of=modes.mode_of,
                                    effect_frame=_effect_frame(Y, modes, cause, effect),
-                                   **options))
+                                   blocked=pressed, **options))
     return tuple(boundaries)
 
 
@@ -1098,9 +1123,10 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
 
 def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int], dk: int,
                      shift: np.ndarray, weight: float, rotation: tuple, scale_u: float,
-                     free: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Extra training samples (u, labels) of a posed cause's rotating frame or a free
-    body's contact frame (see the module notes).
+                     free: np.ndarray | None = None, blocked: tuple | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Extra training samples (u, labels) of a posed cause's rotating frame or the
+    contact frame of a free or line-held body (see the module notes).
 
     Every sample t in mode j whose next step is in mode j too (the cause still pushes the
     effect, so at t they touch), at most one per grid cell of ``_SURFACE_CELL`` x
@@ -1111,8 +1137,12 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     as deep as no logged sample (of any mode) lies within ``_SURFACE_TUBE`` x ``scale_u`` of
     them, one per grid cell. With ``free`` (the rows of mode i), the logged samples of
     mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push, one per grid cell of
-    ``_SURFACE_FREE_CELL`` x ``scale_u``, are +1 samples too. Distances and cells are in
-    the rotated block u[:2].
+    ``_SURFACE_FREE_CELL`` x ``scale_u``, are +1 samples too; with ``blocked`` (rows t and
+    the cause's unit commanded directions, :func:`_blocked_steps`), those rows within
+    ``_SURFACE_NEAR`` x ``scale_u`` of a kept push or an inner twin get inner twins, the cause moved
+    ``_BLOCKED_DEPTH`` x ``scale_u`` along its direction, labelled −1, as deep as no logged
+    sample lies within ``_BLOCKED_TUBE`` x ``scale_u`` of the way in, one per grid cell.
+    Distances and cells are in the rotated block u[:2].
     """
     t = np.flatnonzero(mode_of[1:-1] == j) + 1
     t = t[mode_of[t + 1] == j]
@@ -1134,13 +1164,50 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     inner = _inner_twins(inward, _SURFACE_DEPTH, _SURFACE_TUBE * scale_u,
                          _to_u(Y[:, x_idx], shift, weight, rotation), U.shape[1])
     inner = inner[_one_per_cell(inner, _SURFACE_CELL * scale_u)]
-    logged = np.empty((0, U.shape[1]))
+    logged = pressed = np.empty((0, U.shape[1]))
     if free is not None and len(keep):
-        logged = _to_u(Y[free][:, x_idx], shift, weight, rotation)
-        logged = logged[cKDTree(U[keep, :2]).query(logged[:, :2])[0] < _SURFACE_NEAR * scale_u]
-        logged = logged[_one_per_cell(logged, _SURFACE_FREE_CELL * scale_u)]
-    return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner, logged]),
-            np.repeat([-1.0, 1.0, -1.0, 1.0], [len(keep), len(keep), len(inner), len(logged)]))
+        logged = _logged_near(_to_u(Y[free][:, x_idx], shift, weight, rotation), U[keep],
+                              _SURFACE_NEAR * scale_u, _SURFACE_FREE_CELL * scale_u)
+    if blocked is not None and len(keep) and len(blocked[0]):
+        rows, direction = blocked
+        at = Y[rows][:, x_idx]
+
+        def pressed_in(depth):
+            z = at.copy()
+            z[:, :dk] += depth * scale_u * direction
+            return _to_u(z, shift, weight, rotation)
+
+        pressed = _inner_twins(pressed_in, _BLOCKED_DEPTH, _BLOCKED_TUBE * scale_u,
+                               _to_u(Y[:, x_idx], shift, weight, rotation), U.shape[1])
+        # inside the body as its pushes and their inner twins outline it (not the floor)
+        body = np.vstack([U[keep], inner])
+        pressed = pressed[cKDTree(body[:, :2]).query(pressed[:, :2])[0]
+                          < _BLOCKED_NEAR * scale_u]
+        pressed = pressed[_one_per_cell(pressed, _SURFACE_FREE_CELL * scale_u)]
+    return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner, logged, pressed]),
+            np.repeat([-1.0, 1.0, -1.0, 1.0, -1.0],
+                      [len(keep), len(keep), len(inner), len(logged), len(pressed)]))
+
+
+def _blocked_steps(log: ExplorationLog, kinematics) -> tuple[np.ndarray, np.ndarray]:
+    """(rows t, unit directions (n, dim hand)) of the hand's blocked steps: the joints moved
+    less than half the commanded Δθ_t (the arm stopped against something), not an
+    episode's first sample, θ_{t−1} + Δθ_t inside the logged joint range (not stopped at
+    a joint limit); the direction is the hand's commanded motion J(θ_{t−1}) Δθ_t through
+    the learned kinematics G_{θ,hand} (Eq. 3.14)."""
+    theta, action = log.theta, log.action
+    commanded = np.linalg.norm(action, axis=1)
+    moved = np.r_[0.0, np.linalg.norm(np.diff(theta, axis=0), axis=1)]
+    t = np.flatnonzero(~log.starts & (commanded > 0) & (moved < 0.5 * commanded))
+    t = t[t > 0]
+    goal = theta[t - 1] + action[t]
+    inside = np.all((goal >= theta.min(axis=0)) & (goal <= theta.max(axis=0)), axis=1)
+    t = t[inside]
+    if len(t) == 0:
+        return t, np.empty((0, kinematics.Yl_.shape[1]))
+    d = np.einsum("nij,nj->ni", np.atleast_3d(kinematics.jacobian(theta[t - 1])), action[t])
+    length = np.linalg.norm(d, axis=1)
+    return t[length > 0], d[length > 0] / length[length > 0, None]
 
 
 def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
@@ -1149,6 +1216,14 @@ def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
     _, first = np.unique(np.floor(u[:, :2] / cell).astype(np.int64), axis=0,
                          return_index=True)
     return np.sort(first)
+
+
+def _logged_near(logged_u: np.ndarray, anchors_u: np.ndarray, near: float, cell: float
+                 ) -> np.ndarray:
+    """The rows of ``logged_u`` within ``near`` of an anchor, one per grid cell of side
+    ``cell`` (distances and cells in the rotated block u[:2])."""
+    logged_u = logged_u[cKDTree(anchors_u[:, :2]).query(logged_u[:, :2])[0] < near]
+    return logged_u[_one_per_cell(logged_u, cell)]
 
 
 def _inner_twins(inward, depths, tube: float, logged_u: np.ndarray, dim: int) -> np.ndarray:
@@ -1202,9 +1277,8 @@ def _effect_surface_samples(Y: np.ndarray, free: np.ndarray, t_free: np.ndarray,
     inner = _inner_twins(lambda depth: posed(u1[:, :2] + depth * scale_u * step),
                          _EFFECT_DEPTH, _EFFECT_TUBE * scale_u,
                          _to_u(Y[:, x_idx], shift, weight, rotation), u1.shape[1])
-    logged = _to_u(Y[free][:, x_idx], shift, weight, rotation)
-    logged = logged[cKDTree(u1[:, :2]).query(logged[:, :2])[0] < _EFFECT_NEAR * scale_u]
-    logged = logged[_one_per_cell(logged, _EFFECT_CELL * scale_u)]
+    logged = _logged_near(_to_u(Y[free][:, x_idx], shift, weight, rotation), u1,
+                          _EFFECT_NEAR * scale_u, _EFFECT_CELL * scale_u)
     out += [inner, logged]
     labels += [-np.ones(len(inner)), np.ones(len(logged))]
     return np.vstack(out), np.concatenate(labels)
@@ -1285,7 +1359,7 @@ def _cv(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float, n
 
 
 def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, sure, frame, *,
-             mode_of, effect_frame=None, sigma, nu, solver, folds, level_width,
+             mode_of, effect_frame=None, blocked=None, sigma, nu, solver, folds, level_width,
              min_level_events, n_nodes, alpha_ext, alpha_int, contour_solver, strict
              ) -> ModeBoundary:
     x_idx = list(cause_idx) + list(effect_idx)
@@ -1300,8 +1374,8 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     # a body that moves wherever the cause pushes it (as many coordinates, no pose), or one
     # held to a line and pushed by a point in the plane (the module notes)
     line_body = dl == 1 and dk == 2
-    free_body = sigma is None and folds >= 2 and frame is not None and (dk == dl <= 2
-                                                                         or line_body)
+    free_body = ((dk == dl <= 2 or line_body) and sigma is None and folds >= 2
+                 and frame is not None)
     if sigma is None:
         sigma = scale
         if folds >= 2 and (len(before) >= _CV_MIN_EVENTS or free_body) and frame is not None:
@@ -1320,7 +1394,8 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
         U = _to_u(X, shift, weight, rotation)
         extra, extra_labels = _surface_samples(Y, mode_of, j, x_idx, dk, shift, weight,
                                                rotation, scale_u,
-                                               mode_of == i if line_body else None)
+                                               free=mode_of == i if line_body else None,
+                                               blocked=blocked if line_body else None)
         U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
         sigma = _SURFACE_SIGMA * scale_u
     elif effect_rotation is not None:  # a posed effect: its surface sampled along the onsets

@@ -64,19 +64,19 @@ def fit_schema(log: ExplorationLog, *, seed: int = 0) -> BodySchema:
             continue
         maps.append(GroupMap(cause, effect, MotionMap().fit(
             log.y[mask][:, list(modes.groups[cause])], log.y[mask][:, list(modes.groups[effect])])))
-    boundaries, reachable = _boundaries_and_regions(log, modes)
+    boundaries, reachable = _boundaries_and_regions(log, modes, kinematics)
     return BodySchema(observation_dim=log.y.shape[1], n_joints=log.theta.shape[1], seed=seed,
                       log=log, modes=modes, kinematics=kinematics, motion_maps=tuple(maps),
                       boundaries=boundaries, reachable=reachable,
                       info={"exploration_steps": log.steps})
 
 
-def _boundaries_and_regions(log, modes):
+def _boundaries_and_regions(log, modes, kinematics):
     try:
         from .boundary import fit_boundaries
     except ImportError:  # pragma: no cover - the module lands with issue 4
         return (), None
-    boundaries = fit_boundaries(log, modes)
+    boundaries = fit_boundaries(log, modes, kinematics=kinematics)
     try:
         from .reachable import fit_reachable
     except ImportError:  # pragma: no cover

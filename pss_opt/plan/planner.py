@@ -132,6 +132,7 @@ _INTO_CONTACT = 10  # steps along the recorded heading after the path, if no con
 _GRIP_MIN = 4  # steps in a mode before its tip's Jacobian in θ is fitted (Run._grip_step)
 _GRIP_WINDOW = 8  # the latest steps it is fitted to (it varies with θ)
 _GRIP_PROGRESS = 0.3  # below this fraction of the desired step, go into the next boundary
+_PROGRESS = 0.3  # a kept step this short a fraction of the desired one "makes little progress"
 
 
 @dataclass(frozen=True, eq=False)
@@ -953,7 +954,7 @@ class _Run:
             self.follow = None
             return step
         length = float(np.linalg.norm(desired))
-        if self.follow is None and float(step @ desired) < 0.3 * length ** 2:
+        if self.follow is None and float(step @ desired) < _PROGRESS * length ** 2:
             blocking = [used[k] for k in rows.index[active] if len(used[k].curves)]
             if blocking:
                 b = blocking[0]
@@ -1022,7 +1023,7 @@ class _Run:
         i_now, i_goal = _nearest(route, position), _nearest(route, goal)
         if i_now == i_goal:
             return None
-        found = self._level_set(b, route[i_now + int(np.sign(i_goal - i_now))] - route[i_now])
+        found = self._level_set(b, _chord(route, i_now, i_goal))
         if found is None:
             return None
         tangent, n = found
@@ -1053,8 +1054,8 @@ class _Run:
         of their own level may cover only the part of the boundary seen there. Where the
         kept step toward the route's next points makes little progress (the route turns a
         corner closer than the margin ε_b allows), the tip slides along F's level set
-        through it instead, the way the route runs (case 1 seeds 2, 5, 8: the hand stalled
-        for 570 steps at the box's top-left corner)."""
+        through it instead, the way the route runs, where that gets further along it (case
+        1 seed 2: the hand stalled for 570 steps 2.6 cm off the box's top-left corner)."""
         route = self._route(b)
         i_now, i_goal = _nearest(route, position), _nearest(route, goal)
         if i_now == i_goal:
@@ -1070,13 +1071,17 @@ class _Run:
         if norm == 0.0:
             return step
         kept = self._keep(self.p.gamma * heading / norm, rows)[0]
-        if float(kept @ heading) >= 0.3 * self.p.gamma * norm:
+        if float(kept @ heading) >= _PROGRESS * self.p.gamma * norm:
             return kept
         # The way to the route's next point cuts a corner of the kept margin (the route
         # runs on F = 0, the tip is held ε_b off it): along F's level set through the tip,
-        # the way the route runs here.
-        found = self._level_set(b, route[i_now + int(np.sign(i_goal - i_now))] - route[i_now])
-        return kept if found is None else self._keep(self.p.gamma * found[0], rows)[0]
+        # the way the route runs here, where that gets further along the route.
+        chord = _chord(route, i_now, i_goal)
+        found = self._level_set(b, chord)
+        if found is None:
+            return kept
+        slid = self._keep(self.p.gamma * found[0], rows)[0]
+        return slid if float(slid @ chord) > float(kept @ chord) else kept
 
     def _beyond(self, b, rows, route, i_end, step, position, goal) -> np.ndarray | None:
         """Past the end of the route, where the kept step makes little progress toward a
@@ -1090,7 +1095,7 @@ class _Run:
         if i_end not in (0, len(route) - 1):
             return None
         error = goal - position
-        if float(step @ error) >= 0.3 * self.p.gamma * float(np.linalg.norm(error)):
+        if float(step @ error) >= _PROGRESS * self.p.gamma * float(np.linalg.norm(error)):
             return None
         found = self._level_set(b, route[i_end] - route[1 if i_end == 0 else -2])
         return None if found is None else self._keep(self.p.gamma * found[0], rows)[0]
@@ -1196,6 +1201,11 @@ class _Run:
 
     def _nearest_waypoint(self) -> int:
         return _nearest(self.plan.approach.waypoints, self.y[list(self.p.schema.modes.groups[0])])
+
+
+def _chord(route: np.ndarray, i_now: int, i_goal: int) -> np.ndarray:
+    """The route's step from point ``i_now`` one point toward ``i_goal`` (≠ i_now)."""
+    return route[i_now + int(np.sign(i_goal - i_now))] - route[i_now]
 
 
 def _nearest(points: np.ndarray, point: np.ndarray) -> int:

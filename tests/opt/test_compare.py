@@ -223,6 +223,9 @@ def test_learned_svm_instances_reproduce_the_learned_boundaries(schema):
             assert (labels > 0).sum() == len(boundary.before)
             assert inst.options == {"sigma": boundary.svm.sigma, "nu": boundary.svm.nu}
             x = np.vstack([boundary.before, boundary.after])
+            # in the learner's kernel coordinates u = T x (the contact frame: D, w)
+            np.testing.assert_allclose(X, boundary.svm.transform(x), atol=1e-12)
+            assert exact or boundary.svm.uses_frame
             for solver in ("clarabel", "casadi"):
                 row = table.row(inst.name, solver)
                 assert row.ok
