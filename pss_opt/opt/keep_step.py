@@ -24,6 +24,10 @@ with ν_i ≠ 0 only where a step bound is active (sign of Δ_i).
 This runs at every control step, so: a feasible desired step is returned as it is (it
 is the solution); otherwise each backend keeps one solver per problem shape and thread
 and only overwrites its numbers (Clarabel's and OSQP's ``update``, CVXPY Parameters).
+Clarabel runs without equilibration: its ``update`` keeps the scaling of the problem the
+solver was built for, so a step would depend on what the process solved before (the
+planner's trajectories did, on the tasks run before them). OSQP warm-starts from its last
+solution: its steps differ with the history by round-off (measured 1e-17).
 """
 
 from __future__ import annotations
@@ -343,8 +347,11 @@ class _ClarabelQP:
         import scipy.sparse as sp
 
         self.n, self.r = n, r
-        self.settings = make_settings(**{"presolve_enable": False, **IPM_TOLERANCES,
-                                         **settings})
+        # no equilibration: update() would keep the scaling of the first problem of this
+        # shape, so the step would depend on what the process solved before (the rows are
+        # unit gradients and the step is in units of its bound: nothing to scale)
+        self.settings = make_settings(**{"presolve_enable": False, "equilibrate_enable": False,
+                                         **IPM_TOLERANCES, **settings})
         self.cones = [clarabel.NonnegativeConeT(r + 2 * n)]
         self.P = sp.identity(n, format="csc")
         self.indices, self.indptr = _column_pattern(n, r, (r, r + n))

@@ -290,3 +290,19 @@ def test_sampling_repair_fixes_a_violated_row():
     assert rows.slack(step.delta)[0] >= 0
     assert step.delta[1] == pytest.approx(0.02)  # the repair moves along ∇F only
     assert step.multipliers is None
+
+
+def test_clarabel_step_does_not_depend_on_the_solves_before_it():
+    """One Clarabel solver per shape is updated in place, and update() keeps the
+    equilibration of the problem it was built for; with it on (``equilibrate_enable=True``,
+    measured: this test fails) a step depended on which problem of that shape the process
+    solved first, and the planner's trajectories on the tasks run before them. The
+    default turns it off."""
+    rng = np.random.default_rng(3)
+    first = random_instance(rng, 3, 2, scale=10.0)  # another scale: another equilibration
+    later = random_instance(rng, 3, 2)
+    alone = keep_step(later[0], later[1], max_step=later[2], solver="clarabel",
+                      max_iter=101)  # a workspace of its own (the settings are in its key)
+    keep_step(first[0], first[1], max_step=first[2], solver="clarabel", max_iter=102)
+    after = keep_step(later[0], later[1], max_step=later[2], solver="clarabel", max_iter=102)
+    np.testing.assert_array_equal(alone.delta, after.delta)
