@@ -958,8 +958,8 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
         frame = _contact_frame(Y, modes, cause, effect)
         pressed = None
         if blocked is not None and cause == 0:  # the hand's (group 0's) commanded motion
-            near = np.isin(modes.mode_of[blocked[0]], (i, -1))  # the hand alone, or nothing
-            pressed = (blocked[0][near], blocked[1][near])
+            alone = np.isin(modes.mode_of[blocked[0]], (i, -1))  # the hand alone, or nothing
+            pressed = (blocked[0][alone], blocked[1][alone])
         boundaries.append(_fit_one(Y, i, j, cause, effect, modes.groups[cause],
                                    modes.groups[effect], t_free, t_contact, sure, frame,
                                    mode_of=modes.mode_of,
@@ -1138,11 +1138,12 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     them, one per grid cell. With ``free`` (the rows of mode i), the logged samples of
     mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push, one per grid cell of
     ``_SURFACE_FREE_CELL`` x ``scale_u``, are +1 samples too; with ``blocked`` (rows t and
-    the cause's unit commanded directions, :func:`_blocked_steps`), those rows within
-    ``_SURFACE_NEAR`` x ``scale_u`` of a kept push or an inner twin get inner twins, the cause moved
-    ``_BLOCKED_DEPTH`` x ``scale_u`` along its direction, labelled −1, as deep as no logged
-    sample lies within ``_BLOCKED_TUBE`` x ``scale_u`` of the way in, one per grid cell.
-    Distances and cells are in the rotated block u[:2].
+    the cause's unit commanded directions, :func:`_blocked_steps`), twins of those rows,
+    the cause moved ``_BLOCKED_DEPTH`` x ``scale_u`` along its direction as deep as no
+    logged sample lies within ``_BLOCKED_TUBE`` x ``scale_u`` of the way in, are −1 samples
+    where they lie within ``_BLOCKED_NEAR`` x ``scale_u`` of a kept push or an inner twin,
+    one per grid cell of ``_SURFACE_FREE_CELL`` x ``scale_u``. Distances and cells are in
+    the rotated block u[:2].
     """
     t = np.flatnonzero(mode_of[1:-1] == j) + 1
     t = t[mode_of[t + 1] == j]
