@@ -913,7 +913,9 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
     kinematics : MotionMap, optional
         The learned G_{θ,hand} (``BodySchema.kinematics``). With it and an
         :class:`ExplorationLog`, the hand's blocked steps near the pushes of a body held to
-        a line give samples inside it (see the module notes); ``pss.learn`` passes it.
+        a line give samples inside it (see the module notes); ``pss.learn`` passes it, so
+        without it (or with an array log, which has no θ) such a boundary differs from
+        the schema's.
 
     Returns
     -------
@@ -1190,23 +1192,26 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
                       [len(keep), len(keep), len(inner), len(logged), len(pressed)]))
 
 
-def _blocked_steps(log: ExplorationLog, kinematics) -> tuple[np.ndarray, np.ndarray]:
+def _blocked_steps(log: ExplorationLog, kinematics: MotionMap
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """(rows t, unit directions (n, dim hand)) of the hand's blocked steps: the joints moved
-    less than half the commanded Δθ_t (the arm stopped against something), not an
-    episode's first sample, θ_{t−1} + Δθ_t inside the logged joint range (not stopped at
-    a joint limit); the direction is the hand's commanded motion J(θ_{t−1}) Δθ_t through
-    the learned kinematics G_{θ,hand} (Eq. 3.14)."""
+    at most half the commanded Δθ_t (the arm stopped against something; the log's action
+    is taken as what was applied), not an episode's first sample, θ_{t−1} + Δθ_t inside
+    the logged joint range (not stopped at a joint limit); the direction is the hand's
+    commanded motion J(θ_{t−1}) Δθ_t through the learned kinematics G_{θ,hand} (Eq. 3.14)."""
     theta, action = log.theta, log.action
     commanded = np.linalg.norm(action, axis=1)
     moved = np.r_[0.0, np.linalg.norm(np.diff(theta, axis=0), axis=1)]
-    t = np.flatnonzero(~log.starts & (commanded > 0) & (moved < 0.5 * commanded))
+    # a step cut short by the world's sub-steps moves a whole fraction of the command:
+    # one stopped halfway is blocked, whatever the round-off
+    t = np.flatnonzero(~log.starts & (commanded > 0) & (moved <= (0.5 + 1e-9) * commanded))
     t = t[t > 0]
     goal = theta[t - 1] + action[t]
     inside = np.all((goal >= theta.min(axis=0)) & (goal <= theta.max(axis=0)), axis=1)
     t = t[inside]
     if len(t) == 0:
         return t, np.empty((0, kinematics.Yl_.shape[1]))
-    d = np.einsum("nij,nj->ni", np.atleast_3d(kinematics.jacobian(theta[t - 1])), action[t])
+    d = np.einsum("nij,nj->ni", kinematics.jacobian(theta[t - 1]), action[t])
     length = np.linalg.norm(d, axis=1)
     return t[length > 0], d[length > 0] / length[length > 0, None]
 

@@ -24,10 +24,14 @@ with ν_i ≠ 0 only where a step bound is active (sign of Δ_i).
 This runs at every control step, so: a feasible desired step is returned as it is (it
 is the solution); otherwise each backend keeps one solver per problem shape and thread
 and only overwrites its numbers (Clarabel's and OSQP's ``update``, CVXPY Parameters).
-Clarabel runs without equilibration: its ``update`` keeps the scaling of the problem the
-solver was built for, so a step would depend on what the process solved before (the
-planner's trajectories did, on the tasks run before them). OSQP warm-starts from its last
-solution: its steps differ with the history by round-off (measured 1e-17).
+Clarabel runs without equilibration (and CVXPY without its warm start, which updates
+Clarabel in place): ``update`` keeps the scaling of the problem the solver was built for,
+so a step would depend on what the process solved before (the planner's trajectories did,
+on the tasks run before them). The planner's rows are unit gradients and the step is in
+units of its bound, so there is nothing to scale; rows of very different scales can ask
+for ``equilibrate_enable=True``. OSQP warm-starts from its last solution and keeps its
+adapted step parameter: its polished steps differ with the history by round-off (measured
+1e-17), unpolished ones by up to its tolerance.
 """
 
 from __future__ import annotations
@@ -348,8 +352,8 @@ class _ClarabelQP:
 
         self.n, self.r = n, r
         # no equilibration: update() would keep the scaling of the first problem of this
-        # shape, so the step would depend on what the process solved before (the rows are
-        # unit gradients and the step is in units of its bound: nothing to scale)
+        # shape, so the step would depend on what the process solved before (see the
+        # module notes)
         self.settings = make_settings(**{"presolve_enable": False, "equilibrate_enable": False,
                                          **IPM_TOLERANCES, **settings})
         self.cones = [clarabel.NonnegativeConeT(r + 2 * n)]
@@ -431,7 +435,8 @@ class _CvxpyQP:
             self.G.value, self.h.value = rows.gradients * c, rows.margins - rows.values
         start = time.perf_counter()
         try:
-            self.problem.solve(solver=cp.CLARABEL, **IPM_TOLERANCES)
+            # no warm start: CVXPY would update one Clarabel solver in place (see above)
+            self.problem.solve(solver=cp.CLARABEL, warm_start=False, **IPM_TOLERANCES)
             raw = self.problem.status
         except cp.SolverError as exc:
             raw = f"solver_error: {exc}"

@@ -1054,8 +1054,8 @@ class _Run:
         of their own level may cover only the part of the boundary seen there. Where the
         kept step toward the route's next points makes little progress (the route turns a
         corner closer than the margin ε_b allows), the tip slides along F's level set
-        through it instead, the way the route runs, where that gets further along it (case
-        1 seed 2: the hand stalled for 570 steps 2.6 cm off the box's top-left corner)."""
+        through it instead, the way the route runs (case 1 seed 2: the hand stalled for 570
+        steps 2.6 cm off the box's top-left corner)."""
         route = self._route(b)
         i_now, i_goal = _nearest(route, position), _nearest(route, goal)
         if i_now == i_goal:
@@ -1075,13 +1075,9 @@ class _Run:
             return kept
         # The way to the route's next point cuts a corner of the kept margin (the route
         # runs on F = 0, the tip is held ε_b off it): along F's level set through the tip,
-        # the way the route runs here, where that gets further along the route.
-        chord = _chord(route, i_now, i_goal)
-        found = self._level_set(b, chord)
-        if found is None:
-            return kept
-        slid = self._keep(self.p.gamma * found[0], rows)[0]
-        return slid if float(slid @ chord) > float(kept @ chord) else kept
+        # the way the route runs here.
+        found = self._level_set(b, _chord(route, i_now, i_goal))
+        return kept if found is None else self._keep(self.p.gamma * found[0], rows)[0]
 
     def _beyond(self, b, rows, route, i_end, step, position, goal) -> np.ndarray | None:
         """Past the end of the route, where the kept step makes little progress toward a

@@ -598,7 +598,7 @@ def test_line_held_body_samples_free_and_blocked_rows():
     push = np.array([[b - 0.25, 0.1, b] for b in np.linspace(0.0, 0.05, 6)])
     free = np.array([[-0.4, 0.1, 0.05], [-0.4001, 0.1, 0.05],  # one grid cell
                      [-0.3, 0.5, 0.05], [3.0, 3.0, 0.05],  # near; too far (u distance 4)
-                     [0.2, 0.25, 0.05], [-2.0, 0.05, 0.05]])  # pressing down: on the box; far
+                     [0.2, 0.27, 0.05], [-2.0, 0.05, 0.05]])  # pressing down: on the box; far
     Y = np.vstack([push, free])
     mode_of = np.repeat([1, 0], 6)
     shift, w = np.array([[1.0], [0.0]]), 0.3
@@ -613,9 +613,9 @@ def test_line_held_body_samples_free_and_blocked_rows():
     u2, labels2 = boundary._surface_samples(*args, free=mode_of == 0,
                                             blocked=(np.array([10, 11]), down))
     np.testing.assert_array_equal(u2[:len(u)], u)
-    # twins 0.05 and 0.1 below the pressing hand; the shallower lies 0.1 from every inner
-    # twin of the pushes (at y = 0.1), the floor's far from all: one twin is kept
-    np.testing.assert_allclose(u2[len(u):], [[0.15, 0.15, w * 0.05]], atol=1e-12)
+    # twins 0.05 and 0.1 below the pressing hand; the shallower lies 0.12 from every inner
+    # twin of the pushes (at y = 0.1), the deeper 0.07, the floor's far from all: one kept
+    np.testing.assert_allclose(u2[len(u):], [[0.15, 0.17, w * 0.05]], atol=1e-12)
     assert labels2[-1] == -1.0
     # no kept push: nothing is added
     lone = boundary._surface_samples(Y, np.zeros(12, int), 1, [0, 1, 2], 2, shift, w, None, 1.0,

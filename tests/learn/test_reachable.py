@@ -452,7 +452,10 @@ BOUNDARIES = ["fake", "learned"]
 def boundaries(kind: str, world, log, modes):
     if kind == "fake":
         return world_boundaries(world, log, modes)
-    return pytest.importorskip("pss_opt.learn.boundary").fit_boundaries(log, modes)
+    from pss_opt.learn.explore import kinematics_map
+
+    return pytest.importorskip("pss_opt.learn.boundary").fit_boundaries(
+        log, modes, kinematics=kinematics_map(log, list(modes.groups[0])))  # as pss.learn
 
 
 @functools.cache

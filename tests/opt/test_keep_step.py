@@ -292,17 +292,20 @@ def test_sampling_repair_fixes_a_violated_row():
     assert step.multipliers is None
 
 
-def test_clarabel_step_does_not_depend_on_the_solves_before_it():
-    """One Clarabel solver per shape is updated in place, and update() keeps the
-    equilibration of the problem it was built for; with it on (``equilibrate_enable=True``,
-    measured: this test fails) a step depended on which problem of that shape the process
-    solved first, and the planner's trajectories on the tasks run before them. The
-    default turns it off."""
+@pytest.mark.parametrize("solver", ["clarabel", "cvxpy"])
+def test_step_does_not_depend_on_the_solves_before_it(solver, monkeypatch):
+    """One Clarabel solver per shape is updated in place (CVXPY's warm start does the
+    same), and update() keeps the equilibration of the problem it was built for; with it
+    on (``equilibrate_enable=True``; CVXPY ``warm_start=True``; measured: this test fails)
+    a step depended on which problem of that shape the process solved first, and the
+    planner's trajectories on the tasks run before them."""
     rng = np.random.default_rng(3)
     first = random_instance(rng, 3, 2, scale=10.0)  # another scale: another equilibration
     later = random_instance(rng, 3, 2)
-    alone = keep_step(later[0], later[1], max_step=later[2], solver="clarabel",
-                      max_iter=101)  # a workspace of its own (the settings are in its key)
-    keep_step(first[0], first[1], max_step=first[2], solver="clarabel", max_iter=102)
-    after = keep_step(later[0], later[1], max_step=later[2], solver="clarabel", max_iter=102)
-    np.testing.assert_array_equal(alone.delta, after.delta)
+    steps = []
+    for earlier in ((), (first,)):
+        monkeypatch.setattr(module, "_WORKSPACES", module._Workspaces())  # a fresh process
+        for desired, rows, max_step in (*earlier, later):
+            step = keep_step(desired, rows, max_step=max_step, solver=solver)
+        steps.append(step.delta)
+    np.testing.assert_array_equal(steps[0], steps[1])
