@@ -1164,8 +1164,8 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
         z[:, dk:] -= depth * scale_u * normal
         return _to_u(z, shift, weight, rotation)
 
-    inner = _inner_twins(inward, _SURFACE_DEPTH, _SURFACE_TUBE * scale_u,
-                         _to_u(Y[:, x_idx], shift, weight, rotation), U.shape[1])
+    every = _to_u(Y[:, x_idx], shift, weight, rotation)  # every logged sample, in u
+    inner = _inner_twins(inward, _SURFACE_DEPTH, _SURFACE_TUBE * scale_u, every, U.shape[1])
     inner = inner[_one_per_cell(inner, _SURFACE_CELL * scale_u)]
     logged = pressed = np.empty((0, U.shape[1]))
     if free is not None and len(keep):
@@ -1180,13 +1180,11 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
             z[:, :dk] += depth * scale_u * direction
             return _to_u(z, shift, weight, rotation)
 
-        pressed = _inner_twins(pressed_in, _BLOCKED_DEPTH, _BLOCKED_TUBE * scale_u,
-                               _to_u(Y[:, x_idx], shift, weight, rotation), U.shape[1])
+        pressed = _inner_twins(pressed_in, _BLOCKED_DEPTH, _BLOCKED_TUBE * scale_u, every,
+                               U.shape[1])
         # inside the body as its pushes and their inner twins outline it (not the floor)
-        body = np.vstack([U[keep], inner])
-        pressed = pressed[cKDTree(body[:, :2]).query(pressed[:, :2])[0]
-                          < _BLOCKED_NEAR * scale_u]
-        pressed = pressed[_one_per_cell(pressed, _SURFACE_FREE_CELL * scale_u)]
+        pressed = _logged_near(pressed, np.vstack([U[keep], inner]), _BLOCKED_NEAR * scale_u,
+                               _SURFACE_FREE_CELL * scale_u)
     return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner, logged, pressed]),
             np.repeat([-1.0, 1.0, -1.0, 1.0, -1.0],
                       [len(keep), len(keep), len(inner), len(logged), len(pressed)]))
@@ -1226,8 +1224,8 @@ def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
 
 def _logged_near(logged_u: np.ndarray, anchors_u: np.ndarray, near: float, cell: float
                  ) -> np.ndarray:
-    """The rows of ``logged_u`` within ``near`` of an anchor, one per grid cell of side
-    ``cell`` (distances and cells in the rotated block u[:2])."""
+    """The rows of ``logged_u`` (logged samples or twins) within ``near`` of an anchor, one
+    per grid cell of side ``cell`` (distances and cells in the rotated block u[:2])."""
     logged_u = logged_u[cKDTree(anchors_u[:, :2]).query(logged_u[:, :2])[0] < near]
     return logged_u[_one_per_cell(logged_u, cell)]
 

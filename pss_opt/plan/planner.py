@@ -1048,6 +1048,12 @@ class _Run:
         length = float(np.linalg.norm(tangent))
         return None if length == 0.0 else (tangent / length, n)
 
+    def _along_level_set(self, b, direction: np.ndarray, rows) -> np.ndarray | None:
+        """The kept step of γ along F's level set through the tip, the way of ``direction``
+        (:meth:`_level_set`); None where that has no direction."""
+        found = self._level_set(b, direction)
+        return None if found is None else self._keep(self.p.gamma * found[0], rows)[0]
+
     def _along_route(self, b, rows, step, position, goal) -> np.ndarray:
         """Toward the subgoal along the curve of the planned level, carried to the
         current level (:meth:`Planner._transport`): where the bodies are now, the curve
@@ -1076,8 +1082,8 @@ class _Run:
         # The way to the route's next point cuts a corner of the kept margin (the route
         # runs on F = 0, the tip is held ε_b off it): along F's level set through the tip,
         # the way the route runs here.
-        found = self._level_set(b, _chord(route, i_now, i_goal))
-        return kept if found is None else self._keep(self.p.gamma * found[0], rows)[0]
+        slid = self._along_level_set(b, _chord(route, i_now, i_goal), rows)
+        return kept if slid is None else slid
 
     def _beyond(self, b, rows, route, i_end, step, position, goal) -> np.ndarray | None:
         """Past the end of the route, where the kept step makes little progress toward a
@@ -1093,8 +1099,7 @@ class _Run:
         error = goal - position
         if float(step @ error) >= _PROGRESS * self.p.gamma * float(np.linalg.norm(error)):
             return None
-        found = self._level_set(b, route[i_end] - route[1 if i_end == 0 else -2])
-        return None if found is None else self._keep(self.p.gamma * found[0], rows)[0]
+        return self._along_level_set(b, route[i_end] - route[1 if i_end == 0 else -2], rows)
 
     def _route(self, b) -> np.ndarray:
         """Points along the planned level's curve of ``b`` carried to the current level."""
