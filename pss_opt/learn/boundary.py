@@ -262,32 +262,43 @@ Decisions where the paper is silent:
   ``_SURFACE_NEAR`` (1) × the data scale of u of a kept push, one per grid cell of 0.02 ×
   it (+1), and from inside by the hand's *blocked steps* (:func:`_blocked_steps`: the
   joints moved less than half the commanded Δθ, the arm stopped against something; not
-  at a joint limit): twins 0.05 and 0.1 × the data scale along the hand's commanded
-  motion J Δθ (the learned kinematics, ``fit_boundaries(kinematics=)``), −1, each kept
-  only within 0.1 × it of a push or an inner twin (the floor stops the hand too, beside
-  the box: with the blocked steps near a push kept instead, the floor's twins cost reach
-  and push-box 2 of 10 seeds each).
+  at a joint limit): twins where the hand was sent, y^(k)_{t−1} + λ J Δθ for λ = 0.75 and
+  1 (the learned kinematics, ``fit_boundaries(kinematics=)``), −1, each kept only between
+  the faces that move the body, the pushes' and inner twins' extent along the line D, and
+  within 0.1 × the data scale of their extent across it (:func:`_between_faces`; the floor
+  stops the hand too, beside the box, outside that extent). The world stops the arm a
+  sub-step short of what blocks it: of the blocked steps within 6 cm of the box, a quarter
+  stop 2–31 mm short of it (seeds 0, 2, 6), so twins at a fixed depth past the stop (0.05
+  and 0.1 × the data scale, the rule before) lay outside the top's corners on some seeds
+  and the planner's push-box could not turn them (seed 6 with the span rule).
   Measured (``bench_boundaries.py``, seeds 0–4; nodes and planning seeds 0–9): held out
-  0.879 → 0.936 (worst pair 0.826 → 0.883), onsets alone 0.877 → 0.943 (0.833 → 0.889);
-  curve nodes on the side faces within 3.6 mm on every seed (were up to 44 mm), and all
+  0.879 → 0.940 (worst pair 0.826 → 0.904), onsets alone 0.877 → 0.949 (0.833 → 0.889);
+  curve nodes on the side faces within 4.3 mm on every seed (were up to 44 mm), and all
   nodes, max per seed, 0.051, 0.016, 0.034, 0.008, 0.032, 0.024, 0.148, 0.046, 0.037,
-  0.026 → 0.006, 0.024, 0.076, 0.002, 0.023, 0.004, 0.021, 0.040, 0.029, 0.006: the rest
+  0.026 → 0.008, 0.009, 0.086, 0.003, 0.011, 0.004, 0.013, 0.021, 0.028, 0.006: the rest
   lie over the top where a seed has no sample (seed 2: 7 free samples above the top's
-  right half, 8–11 cm above it, and no blocked step there). Planning (seeds 0–9): reach,
-  push-box and push-ball-with-box 10/10 as before, push-box 65.5 steps (was 75.1), with
-  the planner's slide along F's level set where the route turns a corner closer than the
-  kept margin (``pss_opt.plan.planner``, ``_Run._along_route``; without it seed 2's
-  push-box stalls). The misses left: after samples 2–7 mm off the box (it slid on after
-  the push; a classifier that knows the box and calls contact within 0.1 mm gets
-  0.98–1.00 per seed), contacts on the right face (2–5 onsets per seed) and free samples
-  1–3 mm off the left face. Measured variants: the pushes and twins alone, held out
-  0.932 and onsets 0.946, but nodes over the top up to 0.072 (seeds 0–4) and 0.20 (seeds
-  5–9), and push-box 9/10 even with the slide (seed 5); free samples within 0.3 × and no
-  blocked steps, 0.935 and 0.946, nodes up to 0.143 (seed 8); blocked twins kept within
-  0.2 ×, nodes within 0.02 on 8 of 10 seeds but seed 0's push-box took 557 of 600 steps;
-  σ_s 0.5, 0.65, 1 × the data scale (onsets 0.944, 0.950, 0.943; nodes over the top up to
-  0.19); D snapped to the nearest axis (0.949, worst pair 0.854; the polar frame is tilted
-  2–9° from the line by the arm's arc).
+  right half, 8–11 cm above it, and no blocked step there; seeds 7, 8: 2–3 cm low over
+  the top's middle). With four times the babbling (``bench_boundaries.py 10 case1 2
+  4,1,1``, seeds 0–9): held out 0.965 (worst pair 0.940), onsets 0.967 (0.939), every
+  node within 0.018 (the twins kept near a push instead: 0.960, 0.962 and nodes up to
+  0.087). Planning (seeds 0–9): reach, push-box and push-ball-with-box 10/10, push-box
+  65.9 steps (75.1 before the blocked steps), with the planner's slide along F's level
+  set where the route turns a corner closer than the kept margin
+  (``pss_opt.plan.planner``, ``_Run._along_route``; without it seed 2's push-box stalls).
+  The misses left: after samples 2–7 mm off the box (it slid on after the push; a
+  classifier that knows the box and calls contact within 0.1 mm gets 0.98–1.00 per
+  seed), contacts on the right face (2–7 onsets per seed; seed 3 has none below 0.22 m
+  and no sample beside that part of the face) and free samples 1–3 mm off the left face.
+  Measured variants: the pushes and twins alone, held out 0.932 and onsets 0.946, but
+  nodes over the top up to 0.072 (seeds 0–4) and 0.20 (seeds 5–9), and push-box 9/10
+  even with the slide (seed 5); free samples within 0.3 × and no blocked steps, 0.935 and
+  0.946, nodes up to 0.143 (seed 8); twins at fixed depths kept within 0.1 × of a push or
+  inner twin (session 7's rule): 0.936 and 0.943, nodes up to 0.076 but 4 of 10 seeds
+  over 0.02; within 0.2 ×, nodes within 0.02 on 8 of 10 seeds but seed 0's push-box took
+  557 of 600 steps; the blocked rows themselves as contacts (−1) with free twins: no
+  change; σ_s 0.5, 0.65, 1 × the data scale (onsets 0.944, 0.950, 0.943; nodes over the
+  top up to 0.19); D snapped to the nearest axis (0.949, worst pair 0.854; the polar frame
+  is tilted 2–9° from the line by the arm's arc).
 - Levels y_(b)^(ℓ) (Eq. 3.32): the events' y^(ℓ) are clustered greedily into balls of
   diameter ``level_width`` (default a quarter of the data scale sqrt(tr Cov(B_ij)),
   whatever σ_s is); every cluster of at least
@@ -386,11 +397,13 @@ _SURFACE_CELL, _SURFACE_OFFSET, _SURFACE_SIGMA = 0.05, 0.005, 0.8
 # the data scale of the way in; w is this x the selected w
 _SURFACE_DEPTH, _SURFACE_TUBE, _SURFACE_WEIGHT = (0.2, 0.4, 0.6, 0.8, 1.0), 0.1, 0.3
 # ... and for a body held to a line, the logged free samples within this x the data scale of a
-# push, one per grid cell of this x it, and inner twins these x it along the hand's commanded
-# motion at its blocked steps there while no logged sample lies within this x it of the way in
+# push, one per grid cell of this x it, and inner twins at these fractions of the hand's
+# commanded motion at its blocked steps while no logged sample lies within this x it of them
 _SURFACE_NEAR, _SURFACE_FREE_CELL = 1.0, 0.02
-_BLOCKED_DEPTH, _BLOCKED_TUBE = (0.05, 0.1), 0.03
-_BLOCKED_NEAR = 0.1  # ... each kept within this x it of a push or an inner twin
+_BLOCKED_REACH, _BLOCKED_TUBE = (0.75, 1.0), 0.03
+# ... each kept between the faces that move the body (the pushes' and inner twins' extent
+# along its line) and within this x it of their extent across the line
+_BLOCKED_ACROSS = 0.1
 # The effect's own frame is fitted on B_ij plus, per onset, a free twin this x the data scale of
 # u back along the cause's relative step and inner twins these x it forward while no logged
 # sample lies within this x it of the way in, and the logged free samples within this x it of
@@ -1140,12 +1153,14 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     them, one per grid cell. With ``free`` (the rows of mode i), the logged samples of
     mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push, one per grid cell of
     ``_SURFACE_FREE_CELL`` x ``scale_u``, are +1 samples too; with ``blocked`` (rows t and
-    the cause's unit commanded directions, :func:`_blocked_steps`), twins of those rows,
-    the cause moved ``_BLOCKED_DEPTH`` x ``scale_u`` along its direction as deep as no
-    logged sample lies within ``_BLOCKED_TUBE`` x ``scale_u`` of the way in, are −1 samples
-    where they lie within ``_BLOCKED_NEAR`` x ``scale_u`` of a kept push or an inner twin,
-    one per grid cell of ``_SURFACE_FREE_CELL`` x ``scale_u``. Distances and cells are in
-    the rotated block u[:2].
+    the cause's commanded motions d_t, :func:`_blocked_steps`), twins of those rows, the
+    cause at y^(k)_{t−1} + λ d_t for λ in ``_BLOCKED_REACH`` (where it was sent and could
+    not go: the world stops the arm a sub-step short of what blocks it, up to centimetres
+    off it, so a fixed depth past the stop can still lie outside) as far as no logged
+    sample lies within ``_BLOCKED_TUBE`` x ``scale_u`` of them, are −1 samples
+    where they lie inside the body as the kept pushes and inner twins outline it
+    (:func:`_between_faces`), one per grid cell of ``_SURFACE_FREE_CELL`` x ``scale_u``.
+    Distances and cells are in the rotated block u[:2].
     """
     t = np.flatnonzero(mode_of[1:-1] == j) + 1
     t = t[mode_of[t + 1] == j]
@@ -1172,19 +1187,20 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
         logged = _logged_near(_to_u(Y[free][:, x_idx], shift, weight, rotation), U[keep],
                               _SURFACE_NEAR * scale_u, _SURFACE_FREE_CELL * scale_u)
     if blocked is not None and len(keep) and len(blocked[0]):
-        rows, direction = blocked
-        at = Y[rows][:, x_idx]
+        rows, motion = blocked
+        at, start = Y[rows][:, x_idx], Y[rows - 1][:, x_idx[:dk]]
 
-        def pressed_in(depth):
+        def pressed_in(reach):
             z = at.copy()
-            z[:, :dk] += depth * scale_u * direction
+            z[:, :dk] = start + reach * motion
             return _to_u(z, shift, weight, rotation)
 
-        pressed = _inner_twins(pressed_in, _BLOCKED_DEPTH, _BLOCKED_TUBE * scale_u, every,
+        pressed = _inner_twins(pressed_in, _BLOCKED_REACH, _BLOCKED_TUBE * scale_u, every,
                                U.shape[1])
         # inside the body as its pushes and their inner twins outline it (not the floor)
-        pressed = _logged_near(pressed, np.vstack([U[keep], inner]), _BLOCKED_NEAR * scale_u,
-                               _SURFACE_FREE_CELL * scale_u)
+        pressed = _between_faces(pressed, np.vstack([U[keep], inner]), shift[:, 0],
+                                 _BLOCKED_ACROSS * scale_u)
+        pressed = pressed[_one_per_cell(pressed, _SURFACE_FREE_CELL * scale_u)]
     return (np.vstack([U[keep], _to_u(twin, shift, weight, rotation), inner, logged, pressed]),
             np.repeat([-1.0, 1.0, -1.0, 1.0, -1.0],
                       [len(keep), len(keep), len(inner), len(logged), len(pressed)]))
@@ -1192,11 +1208,11 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
 
 def _blocked_steps(log: ExplorationLog, kinematics: MotionMap
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """(rows t, unit directions (n, dim hand)) of the hand's blocked steps: the joints moved
-    at most half the commanded Δθ_t (the arm stopped against something; the log's action
-    is taken as what was applied), not an episode's first sample, θ_{t−1} + Δθ_t inside
-    the logged joint range (not stopped at a joint limit); the direction is the hand's
-    commanded motion J(θ_{t−1}) Δθ_t through the learned kinematics G_{θ,hand} (Eq. 3.14)."""
+    """(rows t, commanded motions d_t (n, dim hand)) of the hand's blocked steps: the joints
+    moved at most half the commanded Δθ_t (the arm stopped against something; the log's
+    action is taken as what was applied), not an episode's first sample, θ_{t−1} + Δθ_t
+    inside the logged joint range (not stopped at a joint limit); d_t = J(θ_{t−1}) Δθ_t is
+    the hand's commanded motion through the learned kinematics G_{θ,hand} (Eq. 3.14)."""
     theta, action = log.theta, log.action
     commanded = np.linalg.norm(action, axis=1)
     moved = np.r_[0.0, np.linalg.norm(np.diff(theta, axis=0), axis=1)]
@@ -1210,8 +1226,8 @@ def _blocked_steps(log: ExplorationLog, kinematics: MotionMap
     if len(t) == 0:
         return t, np.empty((0, kinematics.Yl_.shape[1]))
     d = np.einsum("nij,nj->ni", kinematics.jacobian(theta[t - 1]), action[t])
-    length = np.linalg.norm(d, axis=1)
-    return t[length > 0], d[length > 0] / length[length > 0, None]
+    moving = np.linalg.norm(d, axis=1) > 0
+    return t[moving], d[moving]
 
 
 def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
@@ -1228,6 +1244,21 @@ def _logged_near(logged_u: np.ndarray, anchors_u: np.ndarray, near: float, cell:
     per grid cell of side ``cell`` (distances and cells in the rotated block u[:2])."""
     logged_u = logged_u[cKDTree(anchors_u[:, :2]).query(logged_u[:, :2])[0] < near]
     return logged_u[_one_per_cell(logged_u, cell)]
+
+
+def _between_faces(points_u: np.ndarray, outline_u: np.ndarray, line: np.ndarray,
+                   across: float) -> np.ndarray:
+    """The rows of ``points_u`` inside a line-held body as ``outline_u`` (its pushes and
+    inner twins) outlines it, in u[:2]: strictly between the outline's extremes along the
+    body's line D (the faces that move the body bound it there), and within ``across`` of
+    the outline's extent across the line (a body's top is never pushed: its blocked steps
+    lie just above the pushes' highest)."""
+    line = line / np.linalg.norm(line)
+    frame = np.array([line, [-line[1], line[0]]]).T  # columns: along, across the line
+    p, o = points_u[:, :2] @ frame, outline_u[:, :2] @ frame
+    inside = ((p[:, 0] > o[:, 0].min()) & (p[:, 0] < o[:, 0].max())
+              & (p[:, 1] > o[:, 1].min() - across) & (p[:, 1] < o[:, 1].max() + across))
+    return points_u[inside]
 
 
 def _inner_twins(inward, depths, tube: float, logged_u: np.ndarray, dim: int) -> np.ndarray:
