@@ -392,14 +392,16 @@ def _reproduces(problem: _Problem, kernel: tuple, nodes: np.ndarray) -> bool:
 
 @register("contour", "sqp", requires=("casadi", "clarabel"),
           description="trust-region SQP, CasADi exact Hessian, Clarabel QP steps")
-def _sqp(problem: _Problem, nodes: np.ndarray, *, max_iter: int = 100, tol: float = 1e-10,
+def _sqp(problem: _Problem, nodes: np.ndarray, *, max_iter: int = 400, tol: float = 1e-10,
          trust_radius: float | None = None) -> tuple[np.ndarray, SolveInfo]:
     """Trust-region SQP: each step solves min ½dᵀ(H + τI)d + gᵀd s.t. ‖d‖∞ ≤ Δ by Clarabel.
 
     H is CasADi's exact Hessian of E; where H is indefinite τ = -4 λ_min(H) makes it
     positive definite, and τ = 0 near a minimum, so the steps become Newton steps. The box
     Δ starts at ``trust_radius`` (default: the mean segment length). Converged when the
-    model's predicted decrease is below ``tol`` · E.
+    model's predicted decrease is below ``tol`` · E. ``max_iter`` 400: the learner's
+    contours on cases 1–3 (seeds 0–9, 0–4, 0–9) take up to 354 steps (median 25, 40, 89);
+    with 100, 9 levels of 25 seeds fell back to the traced polyline with a warning.
     """
     import clarabel
 

@@ -294,9 +294,10 @@ def test_curves_carried_along_the_contact_frame_follow_the_moved_box():
         d_own = rounded_box_distance(curve.z(s)[:, hand], np.array([curve.fixed[0], 0.15]),
                                      np.array([0.2, 0.15]), 0.05)
         # as close to the moved box as the stored curve is to its own (measured: within
-        # 7 mm; D's hand.y entry is -0.067); the stored curve is |move| off the moved box
+        # 7 mm; D's hand.y entry is -0.067); the stored curve is |move| off the moved box's
+        # sides (over its top a sideways move keeps it on the box)
         np.testing.assert_allclose(d_moved, d_own, atol=0.01)
-        assert np.median(np.abs(d_stored)) > 0.04, d_stored
+        assert np.max(np.abs(d_stored)) > 0.9 * abs(move), d_stored
     with pytest.raises(InvalidInputError, match="level"):
         b.curve_for(curve.fixed, level=len(b.curves))
     with warnings.catch_warnings():
@@ -521,6 +522,15 @@ def test_case2_boundary_on_other_seeds_contacts_full_schedule():
     assert min(c.mean() for c in onsets) >= 0.93
     with_breaks = [schedule_held_out("case2", b, s).mean() for s in (1, 2, 3, 4)]
     assert np.mean(with_breaks) >= 0.94 and min(with_breaks) >= 0.9
+
+
+def test_case2_full_schedule_contours_converge():
+    """Every level's curve is the fitted contour (Eq. 3.30), not the traced polyline it
+    falls back to: with the SQP's old limit of 100 iterations seeds 1, 2 and 4 fell back
+    (measured up to 257 iterations at 400, median 40)."""
+    for seed in (1, 2, 4):
+        (b,) = full_schema("case2", seed).boundaries
+        assert all(isinstance(c, pss.opt.BoundaryCurve) for c in b.curves), seed
 
 
 def test_case2_full_schedule_curve_nodes_lie_on_the_contact_circle():
