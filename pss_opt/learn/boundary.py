@@ -182,10 +182,13 @@ Decisions where the paper is silent:
   df68b7a's logs refitted, seeds 0–4, tested as above): per train seed 0.91, 0.83, 0.90,
   0.80, 0.85 → 0.92, 0.91, 0.90, 0.87, 0.88 (mean 0.856 → 0.895, worst pair 0.73 →
   0.84); nodes off the inflated L median 0.4–1.9 mm (was 1.6–12), max 0.015, 0.037,
-  0.012, 0.022, 0.003 (was 0.009, 0.027, 0.018, 0.017, 0.012); case 3's planning bench
-  unchanged (10 seeds: tool-to-near and tool-to-far 8/10, the same seeds fail). Seed 1's
-  worst node is still the hook's inner corner, where F < 0 fills the crook 5 mm off both
-  faces (37 free samples logged there in all). The held-out misses left are free samples
+  0.012, 0.022, 0.003 (was 0.009, 0.027, 0.018, 0.017, 0.012; with the contour SQP's
+  limit raised from 100 to 400 steps, where seeds 1 and 4 had stopped and taken the
+  traced polyline: median 0.7–2.9 mm, max 0.015, 0.045, 0.012, 0.022, 0.021); case 3's
+  planning bench unchanged (10 seeds: tool-to-near and tool-to-far 8/10, the same seeds
+  fail). Seed 1's worst node is still the hook's inner corner, where F < 0 fills the
+  crook 5 mm off both faces (37 free samples logged there in all). The held-out misses
+  left are free samples
   2–7 mm off faces the training seed never touched (hook end, handle end, the top), 2–12
   cm (quartiles) from every free sample or contact it logged, and contacts there: the
   log has nothing to say about them. What did not help: the twins at the pivoted pose of

@@ -466,9 +466,10 @@ def test_case3_hand_tool_curve_lies_on_the_l():
         d = l_tool_distance(np.broadcast_to(curve.fixed[tool], (n, 3)), curve.nodes[:, hand],
                             radius=0.01)
         # Measured (seed 0): median 0.0007, max 0.015 (before the onsets' twins: 0.0038,
-        # 0.009; the paper's kernel on x: 0.013, 0.021). Seeds 1-4: median 0.0004-0.0019,
-        # max 0.003-0.037 (before: 0.002-0.012, 0.012-0.027; kernel on x: 0.009-0.029,
-        # 0.033-0.10).
+        # 0.009; the paper's kernel on x: 0.013, 0.021). Seeds 1-4: median 0.0007-0.0029,
+        # max 0.012-0.045 (with the contour SQP stopped at 100 steps and the traced polyline
+        # taken on 2 of them: 0.003-0.037; before the twins: 0.002-0.012, 0.012-0.027;
+        # kernel on x: 0.009-0.029, 0.033-0.10).
         assert np.median(np.abs(d)) < 0.01, np.round(d, 3)
         assert np.abs(d).max() < 0.02, np.round(d, 3)
         # the level's slice is F there, as an isotropic expansion on x (the contour solver's)
