@@ -273,7 +273,8 @@ Decisions where the paper is silent:
   sub-step short of what blocks it: of the blocked steps within 6 cm of the box, a quarter
   stop 2–31 mm short of it (seeds 0, 2, 6), so twins at a fixed depth past the stop (0.05
   and 0.1 × the data scale, the rule before) lay outside the top's corners on some seeds
-  and the planner's push-box could not turn them (seed 6 with the span rule).
+  and the planner's push-box could not turn them (seed 6, with the twins at fixed depths
+  kept between the faces: its hand circled the top's right corner for 600 steps).
   Measured (``bench_boundaries.py``, seeds 0–4; nodes and planning seeds 0–9): held out
   0.879 → 0.940 (worst pair 0.826 → 0.904), onsets alone 0.877 → 0.949 (0.833 → 0.889);
   curve nodes on the side faces within 4.3 mm on every seed (were up to 44 mm), and all
