@@ -15,6 +15,11 @@ scored in two ways:
   z_ij(s) and the effect body at the curve's level, from the world's pymunk shapes; the
   issue's target is |d| ≤ 0.02 at every node. Printed as the largest and the median
   |d| per seed.
+- **ceiling**: the geometry's own classifier, contact iff the true distance ≤ δ (the best
+  δ in [0, 5 mm] over all seeds), on each seed's onsets: what no F(x) can beat (after
+  samples off the body, after a one-step contact it slid on from). Measured (seeds 0–4):
+  case 1 box → ball 1.000 each, hand → box 0.981–1.000; case 2 0.968–0.982; case 3
+  hand → L 0.996–1.000, L → ball 0.978–0.996.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_boundaries.py [seeds] [cases] \
         [workers] [steps]
@@ -96,15 +101,34 @@ class _Geometry:
     def node_distances(self, b, coords: tuple[str, ...]) -> np.ndarray:
         """Signed distances of every curve node of boundary ``b`` (all levels)."""
         dk = len(b.cause_idx)
+        rows = [np.r_[node, curve.fixed] for curve in b.curves
+                for node in np.atleast_2d(curve.nodes)]
+        return self.distances(coords, np.reshape(rows, (-1, len(coords))), dk)
+
+    def distances(self, coords: tuple[str, ...], X: np.ndarray, dk: int) -> np.ndarray:
+        """Signed cause-effect distances for rows X = [y^(k); y^(ℓ)] named ``coords``."""
         cause, effect = coords[0].split(".")[0], coords[dk].split(".")[0]
         out = []
-        for curve in b.curves:
-            fixed = dict(zip(coords[dk:], curve.fixed, strict=True))
-            self.pose(effect, fixed)
-            for node in np.atleast_2d(curve.nodes):
-                self.pose(cause, dict(zip(coords[:dk], node, strict=True)))
-                out.append(distance(self.bodies[cause], self.bodies[effect]))
+        for x in X:
+            named = dict(zip(coords, x, strict=True))
+            self.pose(cause, named)
+            self.pose(effect, named)
+            out.append(distance(self.bodies[cause], self.bodies[effect]))
         return np.array(out)
+
+    def oracle(self, onsets: list[tuple[tuple[str, ...], np.ndarray, np.ndarray]],
+               dk: int) -> tuple[float, np.ndarray]:
+        """(δ, accuracy per seed) of the classifier that knows the bodies and calls contact
+        iff their distance is ≤ δ, δ in [0, 5 mm] best over all the seeds' onsets (each
+        seed's (coordinate names, before, after)): the ceiling for any F of x (an after
+        sample off the body, a body that slid on after a one-step contact, caps it)."""
+        d = [(self.distances(coords, before, dk), self.distances(coords, after, dk))
+             for coords, before, after in onsets]
+        deltas = np.linspace(0.0, 0.005, 51)
+        scores = np.array([[np.r_[b > delta, a <= delta].mean() for b, a in d]
+                           for delta in deltas])
+        best = int(np.argmax(scores.mean(axis=1)))
+        return float(deltas[best]), scores[best]
 
 
 def _onsets(schema, b) -> tuple[np.ndarray, np.ndarray]:
@@ -160,6 +184,9 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
                 nodes.append((float(d.max()), float(np.median(d))) if len(d) else (np.nan,) * 2)
             b, coords = named[0][key]
             dk = len(b.cause_idx)
+            delta, oracle = geometry.oracle(
+                [(named[s][key][1], *_onsets(learned[s][0], named[s][key][0]))
+                 for s in range(seeds)], dk)
             rows.append({
                 "case": case,
                 "boundary": f"{coords[0].split('.')[0]} -> {coords[dk].split('.')[0]}",
@@ -169,6 +196,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
                 "onset_mean": float(np.nanmean(onset)), "onset_worst": float(np.nanmin(onset)),
                 "node_max": np.array([n[0] for n in nodes]),
                 "node_median": np.array([n[1] for n in nodes]),
+                "oracle_delta": delta, "oracle": oracle,
                 "learn_s": float(np.median([t for _, t in learned])),
                 "steps": int(learned[0][0].info["exploration_steps"]),
             })
@@ -193,6 +221,9 @@ def main() -> None:
               f"{row['onset_mean']:.3f}, worst pair {row['onset_worst']:.3f}")
         print(f"  curve nodes |d| max per seed: {np.round(row['node_max'], 4)}; median "
               f"{np.round(row['node_median'], 4)} (target ≤ 0.02)")
+        print(f"  the geometry's own classifier (contact iff d ≤ "
+              f"{row['oracle_delta'] * 1e3:.1f} mm) on each seed's onsets: "
+              f"{np.round(row['oracle'], 3)}; the ceiling of any F(x)")
 
 
 if __name__ == "__main__":
