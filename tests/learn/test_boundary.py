@@ -207,9 +207,9 @@ def test_case1_learned_curves_start_and_end_on_the_contacts(seed):
     for curve in b.curves:
         d = rounded_box_distance(curve.nodes[:, hand], np.array([curve.fixed[0], 0.15]),
                                  np.array([0.2, 0.15]), 0.05)
-        # Measured (seeds 0-9): on the side faces ≤ 0.0036; all nodes ≤ 0.018 on seeds 0, 1,
-        # 3-7 and 9 (seed 8: 0.030), but seed 2's 0.087 over the top's right half at box
-        # 0.645: its 7 free samples there lie 8-11 cm above the top and it has no blocked
+        # Measured (seeds 0-9): on the side faces ≤ 0.0043; all nodes ≤ 0.013 on seeds 0, 1,
+        # 3-6 and 9 (seeds 7, 8: 0.021, 0.028), but seed 2's 0.086 over the top's right half
+        # at box 0.645: its 7 free samples there lie 8-11 cm above the top and it has no blocked
         # step there, so nothing holds F = 0 down (the top is never pushed: pressing it
         # moves nothing). With the blocked steps' twins at fixed depths past the stop, kept
         # near a push: ≤ 0.040 but 0.076 (seed 2); before the pushes, free samples and blocked
