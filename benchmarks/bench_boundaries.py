@@ -15,9 +15,11 @@ scored in two ways:
   z_ij(s) and the effect body at the curve's level, from the world's pymunk shapes; the
   issue's target is |d| ≤ 0.02 at every node. Printed as the largest and the median
   |d| per seed.
-- **ceiling**: the geometry's own classifier, contact iff the true distance ≤ δ (the best
-  δ in [0, 5 mm] over all seeds), on each seed's onsets: what no F(x) can beat (after
-  samples off the body, after a one-step contact it slid on from). Measured (seeds 0–4):
+- **reference**: the geometry's own classifier, contact iff the true distance ≤ δ (δ in
+  [0, 5 mm] chosen on these same onsets, best over all seeds), on each seed's onsets:
+  how well a rule that knows the bodies exactly does (after samples off the body, after
+  a one-step contact it slid on from, cap it); a reference for F, not a bound (an F that
+  is no threshold on the distance could differ either way). Measured (seeds 0–4):
   case 1 box → ball 1.000 each, hand → box 0.981–1.000; case 2 0.968–0.982; case 3
   hand → L 0.996–1.000, L → ball 0.978–0.996.
 
@@ -116,14 +118,13 @@ class _Geometry:
             out.append(distance(self.bodies[cause], self.bodies[effect]))
         return np.array(out)
 
-    def oracle(self, onsets: list[tuple[tuple[str, ...], np.ndarray, np.ndarray]],
-               dk: int) -> tuple[float, np.ndarray]:
+    def oracle(self, onsets: list[tuple[tuple[str, ...], int, np.ndarray, np.ndarray]]
+               ) -> tuple[float, np.ndarray]:
         """(δ, accuracy per seed) of the classifier that knows the bodies and calls contact
         iff their distance is ≤ δ, δ in [0, 5 mm] best over all the seeds' onsets (each
-        seed's (coordinate names, before, after)): the ceiling for any F of x (an after
-        sample off the body, a body that slid on after a one-step contact, caps it)."""
+        seed's (coordinate names, dim y^(k), before, after)); see the module notes."""
         d = [(self.distances(coords, before, dk), self.distances(coords, after, dk))
-             for coords, before, after in onsets]
+             for coords, dk, before, after in onsets]
         deltas = np.linspace(0.0, 0.005, 51)
         scores = np.array([[np.r_[b > delta, a <= delta].mean() for b, a in d]
                            for delta in deltas])
@@ -185,8 +186,8 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
             b, coords = named[0][key]
             dk = len(b.cause_idx)
             delta, oracle = geometry.oracle(
-                [(named[s][key][1], *_onsets(learned[s][0], named[s][key][0]))
-                 for s in range(seeds)], dk)
+                [(named[s][key][1], len(named[s][key][0].cause_idx),
+                  *_onsets(learned[s][0], named[s][key][0])) for s in range(seeds)])
             rows.append({
                 "case": case,
                 "boundary": f"{coords[0].split('.')[0]} -> {coords[dk].split('.')[0]}",
@@ -223,7 +224,7 @@ def main() -> None:
               f"{np.round(row['node_median'], 4)} (target ≤ 0.02)")
         print(f"  the geometry's own classifier (contact iff d ≤ "
               f"{row['oracle_delta'] * 1e3:.1f} mm) on each seed's onsets: "
-              f"{np.round(row['oracle'], 3)}; the ceiling of any F(x)")
+              f"{np.round(row['oracle'], 3)} (a reference, see the module notes)")
 
 
 if __name__ == "__main__":

@@ -297,7 +297,7 @@ Decisions where the paper is silent:
   nodes over the top up to 0.072 (seeds 0–4) and 0.20 (seeds 5–9), and push-box 9/10
   even with the slide (seed 5); free samples within 0.3 × and no blocked steps, 0.935 and
   0.946, nodes up to 0.143 (seed 8); twins at fixed depths kept within 0.1 × of a push or
-  inner twin (session 7's rule): 0.936 and 0.943, nodes up to 0.076 but 4 of 10 seeds
+  inner twin (the rule before): 0.936 and 0.943, nodes up to 0.076 but 4 of 10 seeds
   over 0.02; within 0.2 ×, nodes within 0.02 on 8 of 10 seeds but seed 0's push-box took
   557 of 600 steps; the blocked rows themselves as contacts (−1) with free twins: no
   change; σ_s 0.5, 0.65, 1 × the data scale (onsets 0.944, 0.950, 0.943; nodes over the
@@ -1256,7 +1256,11 @@ def _between_faces(points_u: np.ndarray, outline_u: np.ndarray, line: np.ndarray
     inner twins) outlines it, in u[:2]: strictly between the outline's extremes along the
     body's line D (the faces that move the body bound it there), and within ``across`` of
     the outline's extent across the line (a body's top is never pushed: its blocked steps
-    lie just above the pushes' highest)."""
+    lie just above the pushes' highest). With one face pushed, the far extreme is the
+    deepest inner twin (≤ 1 × the data scale in), not the far face; D is the learned
+    frame, tilted 2–9° from the line on case 1, so across a 0.4 m top the across
+    coordinate drifts by up to ±32 mm against ``across`` ≈ 17–30 mm, and blocked steps
+    over the top's far ends can fall outside."""
     line = line / np.linalg.norm(line)
     frame = np.array([line, [-line[1], line[0]]]).T  # columns: along, across the line
     p, o = points_u[:, :2] @ frame, outline_u[:, :2] @ frame

@@ -294,7 +294,7 @@ def test_curves_carried_along_the_contact_frame_follow_the_moved_box():
         d_own = rounded_box_distance(curve.z(s)[:, hand], np.array([curve.fixed[0], 0.15]),
                                      np.array([0.2, 0.15]), 0.05)
         # as close to the moved box as the stored curve is to its own (measured: within
-        # 7 mm; D's hand.y entry is -0.067); the stored curve is |move| off the moved box's
+        # 8 mm; D's hand.y entry is -0.079); the stored curve is |move| off the moved box's
         # sides (over its top a sideways move keeps it on the box)
         np.testing.assert_allclose(d_moved, d_own, atol=0.01)
         assert np.max(np.abs(d_stored)) > 0.9 * abs(move), d_stored
