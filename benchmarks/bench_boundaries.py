@@ -172,6 +172,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
             accuracy = np.full((seeds, seeds), np.nan)
             onset = np.full((seeds, seeds), np.nan)
             nodes = []
+            onsets = [_onsets(learned[s][0], named[s][key][0]) for s in range(seeds)]
             for train in range(seeds):
                 b, coords = named[train][key]
                 for test in range(seeds):
@@ -179,15 +180,15 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
                         other, other_coords = named[test][key]
                         accuracy[train, test] = _accuracy(b, coords, other.before, other.after,
                                                           other_coords)
-                        onset[train, test] = _accuracy(
-                            b, coords, *_onsets(learned[test][0], other), other_coords)
+                        onset[train, test] = _accuracy(b, coords, *onsets[test],
+                                                       other_coords)
                 d = np.abs(geometry.node_distances(b, coords))
                 nodes.append((float(d.max()), float(np.median(d))) if len(d) else (np.nan,) * 2)
             b, coords = named[0][key]
             dk = len(b.cause_idx)
             delta, oracle = geometry.oracle(
-                [(named[s][key][1], len(named[s][key][0].cause_idx),
-                  *_onsets(learned[s][0], named[s][key][0])) for s in range(seeds)])
+                [(named[s][key][1], len(named[s][key][0].cause_idx), *onsets[s])
+                 for s in range(seeds)])
             rows.append({
                 "case": case,
                 "boundary": f"{coords[0].split('.')[0]} -> {coords[dk].split('.')[0]}",
