@@ -436,6 +436,16 @@ class _Reader:
                 self.fail(f"{key}.target", "coordinates of one body only")
             body = bodies.pop()
             whole = {n for n in names if n.split(".")[0] == body}
+            angle = f"{body}.angle"
+            if angle in whole and not next(o for o in problem.objects if o.name == body).sticky:
+                # pushes translate a free body (world.geometry.push_out): its angle never
+                # changes, so no exploration learns it and no plan can move it
+                if angle in values:
+                    self.fail(f"{key}.target.{angle}",
+                              f"no angle: a non-sticky object is only ever translated by "
+                              f"pushes, so its angle cannot be a target; give "
+                              f"{body}.x and {body}.y alone")
+                whole.discard(angle)
             if set(values) != whole:
                 self.fail(f"{key}.target",
                           f"every coordinate of {body!r}: {', '.join(sorted(whole))}")

@@ -118,7 +118,16 @@ BAD = [
      "observation name"),
     (lambda d: d["tasks"][1]["target"].pop("ball.y"), "tasks[1].target", "every coordinate"),
     (lambda d: d["tasks"][0].update(tolerance=0.0), "tasks[0].tolerance", "positive"),
+    (lambda d: (_box_ball(d), d["tasks"][1]["target"].update({"ball.angle": 0.3})),
+     "tasks[1].target.ball.angle", "no angle"),
 ]
+
+
+def _box_ball(data):
+    """case 2 with its ball a box free in the plane (observed x, y and angle)."""
+    ball = data["objects"][0]
+    ball.pop("radius")
+    ball.update(shape="box", size=[0.2, 0.2], start=[*ball["start"], 0.3])
 
 
 @pytest.mark.parametrize("mutate,key,words", BAD)
@@ -132,6 +141,30 @@ def test_bad_problem_files_name_the_file_the_key_and_the_fix(tmp_path, sources, 
         pss.load_problem(path)
     assert info.value.key == key
     assert str(path) in str(info.value) and words in str(info.value)
+
+
+def test_a_non_sticky_body_is_a_target_by_its_position(tmp_path, sources):
+    """Pushes only translate a free body (world.geometry.push_out), so a box's target is
+    its x and y: its angle is observed but never moves (a sticky tool's angle does)."""
+    data = copy.deepcopy(sources["case2"])
+    _box_ball(data)
+    path = tmp_path / "box.toml"
+    path.write_text(_dump(data))
+    problem = pss.load_problem(path)
+    assert "ball.angle" in problem.observation_names
+    assert dict(problem.tasks[1].target) == {"ball.x": 0.86, "ball.y": 0.04}
+    data["tasks"][1]["target"].pop("ball.y")
+    path.write_text(_dump(data))
+    with pytest.raises(pss.ProblemFileError, match="every coordinate of 'ball': ball.x, "
+                                                   "ball.y$"):
+        pss.load_problem(path)
+    tool = pss.load_problem("case3").objects[0]
+    assert tool.sticky and tool.shape.kind == "L"  # its targets still need the angle
+    data = copy.deepcopy(sources["case3"])
+    data["tasks"][0]["target"] = {"tool.x": 1.0, "tool.y": 0.5}
+    path.write_text(_dump(data))
+    with pytest.raises(pss.ProblemFileError, match="tool.angle, tool.x, tool.y"):
+        pss.load_problem(path)
 
 
 def test_overlapping_start_ranges_are_rejected(tmp_path, sources):

@@ -63,6 +63,12 @@ Decisions where the paper is silent:
   The steering gain is g = 3 (``_STEER``): with g = 2 the ball of case 2 seed 3 drifts
   10 cm off the line, is pushed past the target and lost (final error 1.1); g = 3, 4
   and 6 all reach the target on seeds 0–9 (10/10 each, against 9/10 with g = 2).
+  A step whose last push moved the tip away from its goal (m · d < 0) is not steered by
+  it: a face that only translates (a box, not a ball) cannot be turned back by steering,
+  and the hand had pushed the body on and on (a box free in the plane pushed past the
+  target's foot point, 0.6 m on; a ball of a two-ball world, final error 1.14). The hand
+  then moves along d, leaves that contact and the lost contact brings a new plan. It never
+  applies on the paper's cases (cases 2 and 3, seeds 0–9: identical runs).
 - A tip within 1.25 γ of its subgoal that is already past the learned F = 0 of the next
   boundary without contact goes on into it along −∇_k F, by γ per step and without that
   boundary's row, while it stays past F = 0 and within ``_REACH`` of the subgoal
@@ -101,6 +107,7 @@ Decisions where the paper is silent:
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -351,7 +358,10 @@ class Planner:
         target = target if isinstance(target, Target) else resolve_target(
             target, self.schema.modes.groups, self.schema.observation_dim,
             names=None if names is None else tuple(names))
-        return self._plan_from(y0, target)
+        if names is None:
+            return self._plan_from(y0, target)
+        with _named_errors(target, tuple(names), self.region):
+            return self._plan_from(y0, target)
 
     def _plan_from(self, y0: np.ndarray, target: Target) -> Plan:
         """:meth:`_plan`, with the recorded approach into a target mode through a stuck
@@ -546,7 +556,8 @@ class Planner:
         else:  # observe without moving
             y = np.asarray(world.step(np.zeros(self.schema.n_joints)), dtype=float)
         planned = time.perf_counter()
-        plan = self._plan_from(y, goal)
+        with _named_errors(goal, names, self.region):
+            plan = self._plan_from(y, goal)
         plan_seconds = time.perf_counter() - planned
 
         run = _Run(self, plan, y, np.asarray(world.theta, dtype=float))
@@ -924,6 +935,11 @@ class _Run:
             norm = float(np.linalg.norm(moved))
             if norm > 0.0:
                 m = moved / norm
+        if float(m @ d) < 0.0:
+            # The last push took the tip away from its goal: no steering can bring a face
+            # that only translates back round (a box pushed past the target's foot point),
+            # so the hand moves along d and leaves this contact for a new plan.
+            m = d
         v = d + gain * (m - d)
         return length * (frame.T @ v) / max(float(np.linalg.norm(v)), 1e-300)
 
@@ -1202,6 +1218,25 @@ class _Run:
 
     def _nearest_waypoint(self) -> int:
         return _nearest(self.plan.approach.waypoints, self.y[list(self.p.schema.modes.groups[0])])
+
+
+@contextmanager
+def _named_errors(target: Target, names: tuple[str, ...], region: str):
+    """Re-raise an :class:`UnreachableTargetError` with the target's observation names
+    (the planner itself sees indices only)."""
+    try:
+        yield
+    except UnreachableTargetError as err:
+        def named(values) -> str:
+            return "{" + ", ".join(f"{names[a]} = {v:.4g}" for a, v in
+                                   zip(target.indices, values, strict=True)) + "}"
+
+        raise UnreachableTargetError(
+            f"target {named(target.values)} lies outside every learned reachable region "
+            f"({region}); "
+            f"the nearest reachable point is {named(err.nearest)} at distance "
+            f"{err.distance:.4f} (explore more, or choose a target nearer to it)",
+            nearest=err.nearest, distance=err.distance) from None
 
 
 def _chord(route: np.ndarray, i_now: int, i_goal: int) -> np.ndarray:

@@ -75,7 +75,9 @@ def resolve_target(target, groups: Sequence[Sequence[int]], observation_dim: int
         bodies = "; ".join(", ".join(label(a) for a in groups[g]) for g in touched)
         raise InvalidInputError(f"a target must be the configuration of one body, but it "
                                 f"names variables of {len(touched)} bodies ({bodies}); give "
-                                f"one body's variables only")
+                                f"one body's variables only (variables that exploration saw "
+                                f"move apart are learned as separate bodies, e.g. the x and y "
+                                f"of a box whose faces lie along the axes)")
     group = touched[0]
     members = tuple(int(a) for a in groups[group])
     if sorted(indices) != sorted(members):

@@ -400,6 +400,15 @@ def test_unreachable_target_names_the_nearest_point(case2):
     assert 1.4 < np.linalg.norm(err.value.nearest) < 1.7
     assert err.value.distance == pytest.approx(np.linalg.norm(
         np.array([5.0, 5.0]) - err.value.nearest), rel=1e-6)
+    world = problem.make_world(seed=0)
+    with pytest.raises(pss.UnreachableTargetError) as named:  # by names: named back
+        Planner(schema).execute(world, {"hand.y": 5.0, "hand.x": 5.0})
+    order = [world.observation_names[a] for a in hand]
+    assert str(named.value).startswith(f"target {{{order[0]} = 5, {order[1]} = 5}} lies "
+                                       f"outside every learned reachable region (raw)")
+    near = ", ".join(f"{n} = {v:.4g}" for n, v in zip(order, err.value.nearest))
+    assert f"nearest reachable point is {{{near}}}" in str(named.value)
+    np.testing.assert_array_equal(named.value.nearest, err.value.nearest)
 
 
 def test_bad_options(case1):
