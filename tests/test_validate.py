@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -120,3 +121,50 @@ def test_schema_of_another_problem_is_refused(schema, problem):
     wrong = dataclasses.replace(schema.modes, groups=(groups[1], groups[0]))
     with pytest.raises(InvalidInputError, match="hand group"):
         validate.kinematics(dataclasses.replace(schema, modes=wrong), problem)
+
+
+THREE_LINKS = """
+name = "three-links"
+plane = "horizontal"
+[arm]
+urdf = "planar_3link.urdf"
+base = [0.0, 0.0]
+theta0 = [1.0, -0.8, -0.6]
+lower = [-0.5, -2.9, -2.9]
+upper = [3.0, -0.05, 2.9]
+max_step = 0.05
+[hand]
+shape = "circle"
+radius = 0.05
+[[objects]]
+name = "ball"
+shape = "circle"
+radius = 0.1
+start = [0.9, 0.5]
+[schedule]
+reset_interval = 100
+[[schedule.stages]]
+kind = "babble"
+steps = 3000
+"""
+
+
+def test_a_three_link_arm_widens_its_thin_local_fits(tmp_path):
+    """With three joints most neighbourhoods of the babbling log lie on one path, so the
+    learned kinematics widen their thin local fits (``explore.kinematics_map``). Against
+    the same samples at one width: measured 5 % cosine quantile 0.62 against -0.56, the
+    hand-motion error RMS 0.63 against 1.65."""
+    path = tmp_path / "three.toml"
+    path.write_text(THREE_LINKS)
+    problem = pss.load_problem(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        schema = pss.learn(problem, seed=0, progress=False)
+    assert schema.kinematics.min_spread == pytest.approx(0.14)
+    report = validate.kinematics(schema, problem)
+    plain = MotionMap(method="local-linear", sigma1=schema.kinematics.sigma1_).fit(
+        schema.kinematics.Yk_, schema.kinematics.Yl_)
+    before = validate.kinematics(dataclasses.replace(schema, kinematics=plain), problem)
+    assert report.cosine_q05 > 0.5 and before.cosine_q05 < 0.3, (report, before)
+    assert report.step_error_rms < 0.7 * before.step_error_rms
+    assert report.cosine_median > 0.99

@@ -73,6 +73,7 @@ from .modes import ModeStructure, find_modes
 from .motion_map import MotionMap, contact_frame
 
 _FAST = 0.06  # hand step (per control step) between the waypoints of a recorded path
+_MIN_SPREAD = 0.14  # with 3+ joints, G_{θ,hand}'s local fits spread this x σ1 every way
 
 __all__ = ["Recorder", "babble", "explore", "Experience", "kinematics_map"]
 
@@ -155,10 +156,26 @@ def kinematics_map(log: ExplorationLog, hand) -> MotionMap:
     The width is the median largest joint step |Δθ| of the log: the babbling paths lie
     about that far apart, so the local fits stay local (Scott's rule gives ~3× wider and
     a 5× larger forward error on case 2).
+
+    With three or more joints the same number of steps leaves most neighbourhoods on one
+    babbling path (a line through a 3-D joint space: 57 % of the explored configurations
+    of a 3-link arm, 7.5 % for 2 links), whose fit knows no slope across it, so there
+    the fits widen until their samples spread ``_MIN_SPREAD`` σ1 every way
+    (``MotionMap(min_spread=)``). Measured on a 3-link arm (case 2's world and schedule,
+    seeds 0–2, ``validate.kinematics``): the 5 % quantile of the inverse step's cosine
+    −0.15, −0.09, −0.23 → 0.69, 0.80, 0.73 (median 0.998 → 0.995), its hand-motion error
+    RMS 225 %, 317 %, 477 % → 56 %, 42 %, 68 %, Δθ − J⁺d RMS 0.076, 0.121, 0.080 → 0.027,
+    0.030, 0.018 rad; the forward error RMS 10.2, 9.1, 9.8 → 10.9, 7.4, 8.3 mm (max 85,
+    65, 81 → 133, 109, 63 mm: the wider fits are smoother, also where the data were
+    right). Two joints keep one
+    width: the rule would change the paper's logs, and with them case 3's planning
+    chaotically (seeds 0–9 16 → 13 of 20, seeds 10–19 11 → 15, seed 0 failing both).
     """
     steps = np.abs(log.action[~log.starts]).max(axis=1)
     width = float(np.median(steps[steps > 0])) if np.any(steps > 0) else None
-    return MotionMap(method="local-linear", sigma1=width).fit(log.theta, log.y[:, hand])
+    spread = _MIN_SPREAD if log.theta.shape[1] >= 3 else None
+    return MotionMap(method="local-linear", sigma1=width, min_spread=spread).fit(
+        log.theta, log.y[:, hand])
 
 
 @dataclass(frozen=True, eq=False)

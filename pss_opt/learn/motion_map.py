@@ -40,6 +40,7 @@ __all__ = ["MotionMap", "contact_frame"]
 _METHODS = ("paper", "local-linear")
 _CUTOFF = 5.0  # kernels are truncated below exp(-5²/2) ≈ 4e-6 of their peak
 _BLOCK = 128  # queries per block: bounds the memory of the (query, sample) pairs
+_WIDEN = (2.0, 4.0, 8.0)  # a local fit that does not spread (min_spread) is refitted this wider
 
 
 def _positive(name: str, value) -> float:
@@ -81,6 +82,10 @@ class MotionMap:
         The inverse step of :meth:`displacement` (see the module docstring).
     damping : float
         Relative damping of the local-linear pseudo-inverse, λ = damping · ‖J‖₂.
+    min_spread : float, optional
+        Local fits (:meth:`predict`, :meth:`jacobian`, local-linear steps) whose weighted
+        samples spread less than this × σ1 in some direction of y^(k) are refitted with
+        kernels 2, 4 or 8 times wider. Default None: σ1 everywhere.
 
     Attributes
     ----------
@@ -92,13 +97,14 @@ class MotionMap:
 
     def __init__(self, *, sigma1: float | None = None, sigma2: float | None = None,
                  zeta: float = 1.0, xi: float = 5.0, method: str = "paper",
-                 damping: float = 1e-2):
+                 damping: float = 1e-2, min_spread: float | None = None):
         self.sigma1 = sigma1
         self.sigma2 = sigma2
         self.zeta = zeta
         self.xi = xi
         self.method = method
         self.damping = damping
+        self.min_spread = min_spread
 
     # -- fitting ---------------------------------------------------------------------
 
@@ -108,6 +114,8 @@ class MotionMap:
             raise InvalidInputError(f"method must be one of {_METHODS}, got {self.method!r}")
         for name in ("zeta", "xi", "damping"):
             _positive(name, getattr(self, name))
+        if self.min_spread is not None:
+            _positive("min_spread", self.min_spread)
         Yk = as_finite_array(Yk, "Yk", ndim=2, min_rows=2)
         Yl = as_finite_array(Yl, "Yl", ndim=2, shape=(Yk.shape[0], None))
         if Yk.shape[0] <= Yk.shape[1]:
@@ -206,12 +214,31 @@ class MotionMap:
 
         Weights: the k-kernel (σ1), times the ℓ-kernel (σ2) around ``yl`` when given
         (relations that are not functions of y^(k), e.g. pushing, need the joint state).
+        With ``min_spread``, a neighbourhood that does not spread in every direction of
+        y^(k) (the smallest standard deviation of its weighted samples below
+        ``min_spread`` σ1: one babbling path through a joint space of three dimensions)
+        leaves J unknown across it, so such a query is fitted again with its kernels
+        ``_WIDEN`` times wider, until it spreads.
         """
+        c, J, spread = self._fit_at(yk, yl, 1.0)
+        if self.min_spread is None:
+            return c, J
+        for factor in _WIDEN:
+            thin = np.flatnonzero(spread < self.min_spread ** 2)
+            if len(thin) == 0:
+                break
+            c[thin], J[thin], spread[thin] = self._fit_at(
+                yk[thin], None if yl is None else yl[thin], factor)
+        return c, J
+
+    def _fit_at(self, yk: np.ndarray, yl: np.ndarray | None, factor: float):
+        """(c, J, the smallest variance of the weighted neighbourhood in units of σ1²)
+        of :meth:`_local_fit` with kernels ``factor`` times wider."""
         if yl is None:
-            qi, si, d2, indptr = _neighbours(self._tree_k, yk / self.sigma1_)
+            qi, si, d2, indptr = _neighbours(self._tree_k, yk / self.sigma1_, factor)
         else:
             qi, si, d2, indptr = _neighbours(
-                self._tree_kl, np.hstack([yk / self.sigma1_, yl / self.sigma2_]))
+                self._tree_kl, np.hstack([yk / self.sigma1_, yl / self.sigma2_]), factor)
         w = np.exp(-0.5 * (d2 - np.minimum.reduceat(d2, indptr[:-1])[qi]))
         m, n_k = yk.shape
         n_pairs = len(qi)
@@ -220,12 +247,16 @@ class MotionMap:
         # Per-query sums of per-pair terms: a sparse (queries × pairs) weight matrix.
         S = sparse.csr_array((w, np.arange(n_pairs), indptr), shape=(m, n_pairs))
         G = (S @ (X[:, :, None] * X[:, None, :]).reshape(n_pairs, -1)).reshape(m, n_k + 1, -1)
+        total = G[:, 0, 0]
+        mean = G[:, 0, 1:] / total[:, None]
+        spread = np.linalg.eigvalsh(G[:, 1:, 1:] / total[:, None, None]
+                                    - mean[:, :, None] * mean[:, None, :])[:, 0]
         # A tiny ridge on the slopes keeps degenerate neighbourhoods (a line of samples,
         # a single sample far away) solvable without changing well-posed fits.
-        G[:, 1:, 1:] += 1e-8 * S.sum(axis=1)[:, None, None] * np.eye(n_k)
+        G[:, 1:, 1:] += 1e-8 * total[:, None, None] * np.eye(n_k)
         B = S @ (X[:, :, None] * self.Yl_[si][:, None, :]).reshape(n_pairs, -1)
         beta = np.linalg.solve(G, B.reshape(m, n_k + 1, -1))
-        return beta[:, 0, :], np.swapaxes(beta[:, 1:, :], 1, 2) / self.sigma1_
+        return beta[:, 0, :], np.swapaxes(beta[:, 1:, :], 1, 2) / self.sigma1_, spread
 
     # -- validation ------------------------------------------------------------------
 
@@ -253,20 +284,21 @@ def _damped_solve(J: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
     return np.einsum("mji,mj->mi", J, np.linalg.solve(JJt, rhs[..., None])[..., 0])
 
 
-def _neighbours(tree: cKDTree, points: np.ndarray):
+def _neighbours(tree: cKDTree, points: np.ndarray, factor: float = 1.0):
     """Pairs (query, sample) within the kernel truncation radius, grouped by query.
 
-    Returns query index, sample index and squared scaled distance of every pair, and
-    the CSR ``indptr`` of the grouping. The radius is ``nearest + _CUTOFF``: a sample
-    outside it has a kernel at most exp(-_CUTOFF²/2) times that of the nearest sample,
-    so the truncation is exact to that tolerance even for queries far from the data.
+    Returns query index, sample index and squared scaled distance of every pair (in
+    units of the kernel width, ``factor`` times the tree's scale), and the CSR ``indptr``
+    of the grouping. The radius is ``nearest + _CUTOFF`` widths: a sample outside it has
+    a kernel at most exp(-_CUTOFF²/2) times that of the nearest sample, so the
+    truncation is exact to that tolerance even for queries far from the data.
     """
     nearest, _ = tree.query(points, k=1)
-    lists = tree.query_ball_point(points, nearest + _CUTOFF)
+    lists = tree.query_ball_point(points, nearest + _CUTOFF * factor)
     counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
     si = np.concatenate(lists).astype(np.int64)
     qi = np.repeat(np.arange(len(points)), counts)
-    d2 = np.sum((tree.data[si] - points[qi]) ** 2, axis=1)
+    d2 = np.sum((tree.data[si] - points[qi]) ** 2, axis=1) / factor ** 2
     return qi, si, d2, np.concatenate([[0], np.cumsum(counts)])
 
 

@@ -1235,7 +1235,8 @@ def _named_errors(target: Target, names: tuple[str, ...], region: str):
             f"target {named(target.values)} lies outside every learned reachable region "
             f"({region}); "
             f"the nearest reachable point is {named(err.nearest)} at distance "
-            f"{err.distance:.4f} (explore more, or choose a target nearer to it)",
+            f"{err.distance:.4f} (explore more, choose a target nearer to it, or let the "
+            f"planner aim through that region: Planner(schema, extrapolate=<distance>))",
             nearest=err.nearest, distance=err.distance) from None
 
 

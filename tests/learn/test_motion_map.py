@@ -212,3 +212,33 @@ def test_invalid_input():
         model.displacement(theta[:2], hand[:2], np.zeros((3, 2)))
     with pytest.raises(InvalidInputError, match="NaN"):
         model.predict([np.nan, 0.0])
+
+
+def test_thin_neighbourhoods_widen_until_they_spread():
+    """Samples on one line through a 3-D space leave a local fit's slope across it
+    unknown (the ridge makes it 0); with ``min_spread`` the fit widens to the samples
+    beside the line and recovers the exact linear map."""
+    rng = np.random.default_rng(0)
+    A = np.array([[1.0, -2.0, 0.5], [0.3, 1.0, 2.0]])
+    line = np.c_[np.linspace(-1, 1, 400), np.zeros((400, 2))]  # a babbling path along e1
+    off = rng.uniform(0.3, 0.6, (60, 2)) * rng.choice([-1.0, 1.0], (60, 2))
+    beside = np.c_[rng.uniform(-1, 1, 60), off]  # sparse samples 6-12 σ1 off it
+    theta = np.vstack([line, beside])
+    hand = theta @ A.T + 0.2
+    queries = np.c_[np.linspace(-0.5, 0.5, 5), np.zeros((5, 2))]
+    plain = MotionMap(method="local-linear", sigma1=0.05).fit(theta, hand)
+    wide = MotionMap(method="local-linear", sigma1=0.05, min_spread=0.14).fit(theta, hand)
+    np.testing.assert_allclose(wide.jacobian(queries), np.broadcast_to(A, (5, 2, 3)),
+                               atol=1e-5)  # the fits' 1e-8 ridge
+    assert np.abs(plain.jacobian(queries)[:, :, 1:] - A[:, 1:]).max() > 0.5  # unknown
+    np.testing.assert_allclose(plain.jacobian(queries)[:, :, 0], A[:, :1].T.repeat(5, 0),
+                               atol=1e-5)  # along the line both know it
+    step = wide.displacement(queries, queries @ A.T + 0.2, [0.01, 0.0])
+    np.testing.assert_allclose(step @ A.T, np.tile([0.01, 0.0], (5, 1)), atol=1e-5)
+    # a neighbourhood that already spreads is left as it is
+    cloud = rng.uniform(-1, 1, (3000, 3))
+    a = MotionMap(method="local-linear", sigma1=0.3).fit(cloud, cloud @ A.T)
+    b = MotionMap(method="local-linear", sigma1=0.3, min_spread=0.14).fit(cloud, cloud @ A.T)
+    np.testing.assert_array_equal(a.jacobian(cloud[:20] * 0.5), b.jacobian(cloud[:20] * 0.5))
+    with pytest.raises(InvalidInputError, match="min_spread"):
+        MotionMap(min_spread=0.0).fit(theta, hand)
