@@ -50,7 +50,11 @@ Decisions where the paper is silent:
   there move the box away from x = 0.5; now the hand goes to a logged right-face
   contact (past the route's end, see above) and pushes the box there (68 steps).
 - Close to its subgoal the tip keeps moving into the boundary (along −∇_k F): the subgoal
-  lies on the learned F = 0, and the contact may begin a little further in.
+  lies on the learned F = 0, and the contact may begin a little further in. The step in
+  is (γ − ‖goal − tip‖), at least 0.3 γ (``_PROGRESS``): alone it vanishes at a tip just
+  under γ from a goal behind it (a box's lost contact regained: the hand crept in by
+  0.3 mm steps and stopped). Cases 1–3, seeds 0–9: identical runs but for two of case
+  1's (push-box seed 2: 107 → 106 steps, push-ball-with-box seed 4: 76 → 77).
 - A target body without any learned reachable region (its transitions had no curve levels,
   e.g. case 1's box → ball), or whose only regions were learned with the bodies at other
   levels than now (Eq. 3.32) or are only near the target (``extrapolate``), is planned by
@@ -718,8 +722,11 @@ class _Run:
         if into is not None and distance < p.gamma:  # on the subgoal: go in
             # A subgoal outside the tip (the learned F = 0 lies off the contact) must not
             # hold it back: only the part of the error along the boundary is kept then.
+            # The go-in step keeps a floor: (γ − ‖goal − tip‖) alone vanishes as the tip
+            # nears ‖goal − tip‖ = γ from inside, with the goal behind it (a lost contact
+            # regained: a box's hand crept in by 0.3 mm steps and stopped).
             desired = desired - min(float(desired @ into), 0.0) * into \
-                + (p.gamma - distance) * into
+                + max(p.gamma - distance, _PROGRESS * p.gamma) * into
         step = self._around(desired, rows, used, y[tip], goal, next_mode)
         hand = list(modes.groups[chain[0]])
         frame = p._frame(self.mode) if self.mode == plan.target_mode else None

@@ -82,15 +82,19 @@ def _run(problem, schema, seed: int):
     return result, np.linalg.norm(result.trajectory.y[:, body] - goal, axis=1), world
 
 
-def test_a_box_free_in_the_plane_is_pushed_by_its_position(tmp_path):
+@pytest.mark.parametrize("seed", [2, 5])
+def test_a_box_free_in_the_plane_is_pushed_by_its_position(tmp_path, seed):
     """A box is only ever translated by pushes: its angle is observed but joins no group,
-    and its target is its x and y (the problem file may not name the angle)."""
-    problem, schema = _learned(tmp_path, BOX, seed=2)
-    world = problem.make_world(seed=2)
+    and its target is its x and y (the problem file may not name the angle). Seed 5
+    regains a lost contact from a subgoal just under γ away, behind the hand: the go-in
+    step's floor gets it there (it crept in by 0.3 mm steps and stopped, final error
+    0.057; now 300 steps)."""
+    problem, schema = _learned(tmp_path, BOX, seed=seed)
+    world = problem.make_world(seed=seed)
     groups = [{world.observation_names[i] for i in g} for g in schema.modes.groups]
     assert groups == [{"hand.x", "hand.y"}, {"box.x", "box.y"}]
-    result, error, world = _run(problem, schema, seed=2)
-    assert result.success and result.modes == (0, 1), (result.final_error, result.modes)
+    result, error, world = _run(problem, schema, seed=seed)
+    assert result.success and result.modes[:2] == (0, 1), (result.final_error, result.modes)
     assert world.object_pose("box")[2] == pytest.approx(0.3)  # never rotated
     assert error[-1] < 0.02
 
