@@ -77,9 +77,11 @@ class SolverError(PssError):
 class UnreachableTargetError(PssError):
     """A planning target lies outside every learned reachable region."""
 
-    def __init__(self, message: str, nearest=None, distance: float = float("nan")):
+    def __init__(self, message: str, nearest=None, distance: float = float("nan"),
+                 indices: tuple[int, ...] | None = None):
         self.nearest = nearest
         self.distance = float(distance)
+        self.indices = indices  # the observation indices of the body ``nearest`` is of
         super().__init__(message)
 
 

@@ -218,7 +218,7 @@ class MotionMap:
         y^(k) (the smallest standard deviation of its weighted samples below
         ``min_spread`` σ1: one babbling path through a joint space of three dimensions)
         leaves J unknown across it, so such a query is fitted again with its kernels
-        ``_WIDEN`` times wider, until it spreads.
+        ``_WIDEN`` times wider (up to 8 times), until it spreads.
         """
         c, J, spread = self._fit_at(yk, yl, 1.0)
         if self.min_spread is None:
@@ -247,7 +247,7 @@ class MotionMap:
         # Per-query sums of per-pair terms: a sparse (queries × pairs) weight matrix.
         S = sparse.csr_array((w, np.arange(n_pairs), indptr), shape=(m, n_pairs))
         G = (S @ (X[:, :, None] * X[:, None, :]).reshape(n_pairs, -1)).reshape(m, n_k + 1, -1)
-        total = G[:, 0, 0]
+        total = S.sum(axis=1)
         mean = G[:, 0, 1:] / total[:, None]
         spread = np.linalg.eigvalsh(G[:, 1:, 1:] / total[:, None, None]
                                     - mean[:, :, None] * mean[:, None, :])[:, 0]

@@ -14,7 +14,8 @@ from .motion_map import MotionMap
 __all__ = ["BodySchema", "GroupMap", "FORMAT", "VERSION"]
 
 FORMAT = "pss_opt.BodySchema"
-VERSION = 1
+VERSION = 2  # 2: MotionMap has min_spread (a version-1 file reads as min_spread=None)
+OLDEST = 1  # the oldest version this code reads
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,7 +89,7 @@ class BodySchema:
         raises :class:`pss_opt.SchemaFileError`."""
         from .store import load
 
-        obj = load(path, kind=FORMAT, version=VERSION)
+        obj = load(path, kind=FORMAT, version=VERSION, oldest=OLDEST)
         if not isinstance(obj, cls):
             from ..errors import SchemaFileError
 

@@ -7,7 +7,7 @@ One file is one NumPy ``.npz`` archive (a zip of ``.npy`` members, deflate-compr
 
       {"store": 1,                       # layout of this module's encoding
        "kind": "pss_opt.BodySchema",     # what the file holds, checked on load
-       "version": 1,                     # the kind's format version
+       "version": 2,                     # the kind's format version
        "pss_opt": "0.1.0", "numpy": "2.4.0", "python": "3.12.3",
        "created": "2025-01-01T12:00:00Z",
        "root": <tree>}
@@ -133,11 +133,13 @@ def save(obj: Any, path: str | os.PathLike, *, kind: str, version: int) -> Path:
     return path
 
 
-def load(path: str | os.PathLike, *, kind: str, version: int) -> Any:
+def load(path: str | os.PathLike, *, kind: str, version: int, oldest: int | None = None
+         ) -> Any:
     """Read an object written by :func:`save` with the same ``kind``.
 
-    ``version`` is the format version this code reads: newer files are refused (upgrade
-    pss_opt), and so are older ones (there is none yet: version 1 is the first).
+    ``version`` is the newest format version this code reads, ``oldest`` (default
+    ``version``) the oldest: newer files are refused (upgrade pss_opt), and so are older
+    ones (re-create them).
 
     Raises
     ------
@@ -156,7 +158,7 @@ def load(path: str | os.PathLike, *, kind: str, version: int) -> Any:
     try:
         with np.load(path, allow_pickle=False) as archive:
             meta = _read_meta(path, archive)
-            _check_versions(path, meta, kind, version)
+            _check_versions(path, meta, kind, version, version if oldest is None else oldest)
             return _Decoder(path, archive, meta).node(meta["root"], ())
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as exc:
         raise SchemaFileError(f"{path}: the file is truncated or corrupt ({exc}); save it "
@@ -183,13 +185,14 @@ def _read_meta(path: Path, archive) -> dict:
     return meta
 
 
-def _check_versions(path: Path, meta: dict, kind: str, version: int) -> None:
+def _check_versions(path: Path, meta: dict, kind: str, version: int, oldest: int) -> None:
     if meta.get("kind") != kind:
         raise SchemaFileError(f"{path}: holds a {meta.get('kind')!r} file, not a {kind!r} "
                               f"file; pass a file of the right kind")
     written_by = meta.get("pss_opt", "an unknown version")
-    for what, found, supported in (("file layout", meta.get("store"), LAYOUT),
-                                   (f"{kind} format", meta.get("version"), version)):
+    for what, found, supported, low in (("file layout", meta.get("store"), LAYOUT, LAYOUT),
+                                        (f"{kind} format", meta.get("version"), version,
+                                         oldest)):
         if not isinstance(found, int) or isinstance(found, bool):
             raise SchemaFileError(f"{path}: {_META} has no valid {what} version "
                                   f"({found!r}); the file is corrupt, save it again")
@@ -197,9 +200,9 @@ def _check_versions(path: Path, meta: dict, kind: str, version: int) -> None:
             raise SchemaFileError(f"{path}: {what} version {found} was written by a newer "
                                   f"pss_opt ({written_by}); this one reads up to version "
                                   f"{supported}: upgrade pss_opt")
-        if found < supported:
+        if found < low:
             raise SchemaFileError(f"{path}: {what} version {found} (pss_opt {written_by}) "
-                                  f"is older than this pss_opt reads (version {supported}); "
+                                  f"is older than this pss_opt reads (version {low}); "
                                   f"re-create the file")
 
 

@@ -53,8 +53,9 @@ Decisions where the paper is silent:
   lies on the learned F = 0, and the contact may begin a little further in. The step in
   is (γ − ‖goal − tip‖), at least 0.3 γ (``_PROGRESS``): alone it vanishes at a tip just
   under γ from a goal behind it (a box's lost contact regained: the hand crept in by
-  0.3 mm steps and stopped). Cases 1–3, seeds 0–9: identical runs but for two of case
-  1's (push-box seed 2: 107 → 106 steps, push-ball-with-box seed 4: 76 → 77).
+  0.3 mm steps and stopped). Cases 1–3, seeds 0–9: the same successes and steps but for
+  two of case 1's runs (push-box seed 2: 107 → 106 steps, push-ball-with-box seed 4:
+  76 → 77); the final errors differ in 7 runs (case 1 seeds 2–4 and 7–9, case 2 seed 0).
 - A target body without any learned reachable region (its transitions had no curve levels,
   e.g. case 1's box → ball), or whose only regions were learned with the bodies at other
   levels than now (Eq. 3.32) or are only near the target (``extrapolate``), is planned by
@@ -398,7 +399,7 @@ class Planner:
                 f"indices {list(target.indices)}) lies outside every learned reachable "
                 f"region ({self.region}); the nearest reachable point is "
                 f"{np.round(near.point, 4).tolist()} at distance {near.distance:.4f}",
-                nearest=near.point, distance=near.distance)
+                nearest=near.point, distance=near.distance, indices=target.indices)
         best = found[0]
         if (best.level_mismatches or near is not None) and len(best.sequence) > 2:
             # Learned where the bodies were elsewhere: chaining through the last contact
@@ -930,7 +931,8 @@ class _Run:
         desired direction of the tip and m the direction it moved in the last step. A
         pushed body moves along the contact normal, so steering the hand toward the side
         the tip escapes to turns that normal back onto d (stable for g > 1): the push goes
-        straight where the averaging motion maps slide off the body.
+        straight where the averaging motion maps slide off the body. A last motion away
+        from the goal (m · d < 0) is not steered on: m = d (see the module notes).
         """
         length = float(np.linalg.norm(step))
         if length == 0.0:
@@ -1229,11 +1231,15 @@ class _Run:
 
 @contextmanager
 def _named_errors(target: Target, names: tuple[str, ...], region: str):
-    """Re-raise an :class:`UnreachableTargetError` with the target's observation names
-    (the planner itself sees indices only)."""
+    """Re-raise an :class:`UnreachableTargetError` about ``target`` itself with its
+    observation names (the planner sees indices only); others (a chained plan's body
+    before it, a boundary without regions) pass unchanged."""
     try:
         yield
     except UnreachableTargetError as err:
+        if err.nearest is None or err.indices != target.indices:
+            raise
+
         def named(values) -> str:
             return "{" + ", ".join(f"{names[a]} = {v:.4g}" for a, v in
                                    zip(target.indices, values, strict=True)) + "}"
@@ -1244,7 +1250,7 @@ def _named_errors(target: Target, names: tuple[str, ...], region: str):
             f"the nearest reachable point is {named(err.nearest)} at distance "
             f"{err.distance:.4f} (explore more, choose a target nearer to it, or let the "
             f"planner aim through that region: Planner(schema, extrapolate=<distance>))",
-            nearest=err.nearest, distance=err.distance) from None
+            nearest=err.nearest, distance=err.distance, indices=err.indices) from None
 
 
 def _chord(route: np.ndarray, i_now: int, i_goal: int) -> np.ndarray:

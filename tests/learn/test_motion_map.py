@@ -242,3 +242,19 @@ def test_thin_neighbourhoods_widen_until_they_spread():
     np.testing.assert_array_equal(a.jacobian(cloud[:20] * 0.5), b.jacobian(cloud[:20] * 0.5))
     with pytest.raises(InvalidInputError, match="min_spread"):
         MotionMap(min_spread=0.0).fit(theta, hand)
+
+
+def test_spread_is_the_smallest_variance_of_the_weighted_neighbourhood():
+    """The spread a thin fit is widened on: the smallest eigenvalue of the kernel-weighted
+    covariance of (y^(k) − query) / σ1, about the neighbourhood's mean, not the query."""
+    rng = np.random.default_rng(1)
+    Yk = rng.normal(size=(400, 3)) * [1.0, 0.5, 0.2] + [3.0, 0.0, 0.0]  # off-centre cloud
+    m = MotionMap(method="local-linear", sigma1=0.7).fit(Yk, Yk[:, :2])
+    queries = Yk[:7] + 0.3
+    for factor in (1.0, 2.0):
+        _, _, spread = m._fit_at(queries, None, factor)
+        for q, got in zip(queries, spread, strict=True):
+            d = (Yk - q) / 0.7
+            w = np.exp(-0.5 * np.sum(d**2, axis=1) / factor**2)
+            cov = np.cov(d.T, aweights=w, bias=True)
+            assert got == pytest.approx(np.linalg.eigvalsh(cov)[0], rel=1e-3)

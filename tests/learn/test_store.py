@@ -251,6 +251,23 @@ def test_tampered_file_is_a_clear_error(schema, tmp_path, tamper, message):
         BodySchema.load(path)
 
 
+def test_version_1_file_reads_without_min_spread(schema, tmp_path):
+    """A schema saved before MotionMap had ``min_spread`` (format version 1) loads with
+    it None, the fixed-width fits it was learned with."""
+    path = schema.save(tmp_path / "s")
+
+    def as_version_1(meta):
+        assert meta["version"] == VERSION == 2
+        meta["version"] = 1
+        meta["root"]["fields"]["kinematics"]["params"].pop("min_spread")
+
+    rewrite(path, meta=as_version_1)
+    old = BodySchema.load(path)
+    assert old.kinematics.min_spread is None
+    q = schema.log.theta[:50]
+    np.testing.assert_array_equal(old.kinematics.jacobian(q), schema.kinematics.jacobian(q))
+
+
 @pytest.mark.parametrize("keep", [0.0, 0.3, 0.9, 0.999])
 def test_truncated_file_is_a_clear_error(schema, tmp_path, keep):
     path = schema.save(tmp_path / "s")

@@ -411,6 +411,23 @@ def test_unreachable_target_names_the_nearest_point(case2):
     np.testing.assert_array_equal(named.value.nearest, err.value.nearest)
 
 
+@pytest.mark.parametrize("error", [
+    pss.UnreachableTargetError("body 2 has no learned contact boundary"),  # no nearest point
+    pss.UnreachableTargetError("target [3.3] of body 1", nearest=np.array([1.35]),
+                               distance=1.95, indices=(0,)),  # a chained plan's body before
+])
+def test_unreachable_errors_about_another_body_pass_unchanged(case2, monkeypatch, error):
+    problem, schema = case2
+
+    def unreachable(self, y0, target):
+        raise error
+
+    monkeypatch.setattr(Planner, "_plan_from", unreachable)
+    with pytest.raises(pss.UnreachableTargetError) as raised:
+        Planner(schema).execute(problem.make_world(seed=0), {"ball.x": 0.9, "ball.y": 0.2})
+    assert raised.value is error
+
+
 def test_bad_options(case1):
     _, schema = case1
     for options in ({"region": "cloud"}, {"gamma": 0.0}, {"eps_b": -1.0}, {"eps_p": np.nan}):
