@@ -129,6 +129,7 @@ from .query import Target, resolve_target
 __all__ = ["Planner", "Plan", "Result", "Trajectory"]
 
 _NEWTON = 20  # Newton steps moving a subgoal onto F = 0
+_GAMMA = 0.02  # the default γ when the observations are (nearly) noise-free
 _MAX_STALLS = 10  # margins widen by ε_b per step that moved nothing, up to this many
 _REACH = 0.3  # farthest a subgoal may move onto F = 0, units of y^(k)
 _ROUTE_POINTS = 41  # samples of a curve followed around a boundary (Run._route)
@@ -273,8 +274,13 @@ class Planner:
         over s, 3.6.2).
     solver : str
         Solver of the mode-keeping step (``available_solvers("keep_step")``).
-    gamma : float
-        γ of 5(c)-i: length of the tip's desired step, units of **y**.
+    gamma : float, optional
+        γ of 5(c)-i: length of the tip's desired step, units of **y**. Default 0.02, or
+        twice the largest stillness tolerance of the learned modes (``still_tol``) when
+        that is larger: with observation noise a smaller move reads as no motion, and
+        contact reads as lost (case 2 at noise σ = 2e-3 learns a tolerance of 0.02; at
+        γ = 0.02 its push-ball re-planned 109 times and ended 0.38 off, at 0.04 it
+        reaches the target). Without noise the tolerance is ~1e-9: 0.02.
     eps_b : float
         ε_b: distance to keep from every boundary out of the current mode (units of the
         tip's variables; rows are normalised, see the module notes).
@@ -295,13 +301,14 @@ class Planner:
     """
 
     def __init__(self, schema, *, region: str = "raw", solver: str = "clarabel",
-                 gamma: float = 0.02, eps_b: float = 0.02, eps_p: float = 0.05,
+                 gamma: float | None = None, eps_b: float = 0.02, eps_p: float = 0.05,
                  tolerance: float = 0.02, extrapolate: float = 0.0, horizon: float = 0.1,
                  max_joint_step: float | None = None):
         self.schema = schema
         self.region = region
         self.solver = solver
-        self.gamma = gamma
+        self.gamma = max(_GAMMA, 2.0 * float(np.max(schema.modes.still_tol))) \
+            if gamma is None else gamma
         self.eps_b = eps_b
         self.eps_p = eps_p
         self.tolerance = tolerance

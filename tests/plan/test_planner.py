@@ -428,6 +428,25 @@ def test_unreachable_errors_about_another_body_pass_unchanged(case2, monkeypatch
     assert raised.value is error
 
 
+def test_with_observation_noise_the_step_is_one_the_mode_detector_sees():
+    """At noise σ = 2e-3 the learned stillness tolerance is 0.02, the paper's γ: pushes of
+    γ per step read as no motion and the contact as lost. The default γ is twice the
+    tolerance then (and 0.02 without noise)."""
+    problem = replace(pss.load_problem("case2"), noise=0.002)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        schema = pss.learn(problem, seed=0, progress=False)
+    tol = float(schema.modes.still_tol.max())
+    assert 0.015 < tol < 0.03
+    assert Planner(schema).gamma == pytest.approx(2 * tol)
+    task = _task(problem, "push-ball")
+    runs = {gamma: Planner(schema, gamma=gamma).execute(
+        problem.make_world(seed=0), dict(task.target), tolerance=task.tolerance)
+        for gamma in (None, 0.02)}
+    assert runs[None].success, runs[None].final_error
+    assert not runs[0.02].success and runs[0.02].replans > 50  # measured 0.38 off, 109
+
+
 def test_bad_options(case1):
     _, schema = case1
     for options in ({"region": "cloud"}, {"gamma": 0.0}, {"eps_b": -1.0}, {"eps_p": np.nan}):
