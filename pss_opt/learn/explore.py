@@ -167,9 +167,9 @@ def kinematics_map(log: ExplorationLog, hand) -> MotionMap:
     RMS 225 %, 317 %, 477 % → 56 %, 42 %, 68 %, Δθ − J⁺d RMS 0.076, 0.121, 0.080 → 0.027,
     0.030, 0.018 rad; the forward error RMS 10.2, 9.1, 9.8 → 10.9, 7.4, 8.3 mm (max 85,
     65, 81 → 133, 109, 63 mm: the wider fits are smoother, also where the data were
-    right). Two joints keep one
-    width: the rule would change the paper's logs, and with them case 3's planning
-    chaotically (seeds 0–9 16 → 13 of 20, seeds 10–19 11 → 15, seed 0 failing both).
+    right). Two joints keep one width: the rule would change the paper's logs, and with
+    them case 3's planning chaotically (seeds 0–9 16 → 13 of 20, seeds 10–19 11 → 15,
+    seed 0 failing both).
     """
     steps = np.abs(log.action[~log.starts]).max(axis=1)
     width = float(np.median(steps[steps > 0])) if np.any(steps > 0) else None

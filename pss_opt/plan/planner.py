@@ -370,9 +370,7 @@ class Planner:
         target = target if isinstance(target, Target) else resolve_target(
             target, self.schema.modes.groups, self.schema.observation_dim,
             names=None if names is None else tuple(names))
-        if names is None:
-            return self._plan_from(y0, target)
-        with _named_errors(target, tuple(names), self.region):
+        with _named_errors(target, None if names is None else tuple(names), self.region):
             return self._plan_from(y0, target)
 
     def _plan_from(self, y0: np.ndarray, target: Target) -> Plan:
@@ -1237,14 +1235,14 @@ class _Run:
 
 
 @contextmanager
-def _named_errors(target: Target, names: tuple[str, ...], region: str):
+def _named_errors(target: Target, names: tuple[str, ...] | None, region: str):
     """Re-raise an :class:`UnreachableTargetError` about ``target`` itself with its
     observation names (the planner sees indices only); others (a chained plan's body
-    before it, a boundary without regions) pass unchanged."""
+    before it, a boundary without regions) and any without ``names`` pass unchanged."""
     try:
         yield
     except UnreachableTargetError as err:
-        if err.nearest is None or err.indices != target.indices:
+        if names is None or err.nearest is None or err.indices != target.indices:
             raise
 
         def named(values) -> str:
