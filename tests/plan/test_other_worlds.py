@@ -90,10 +90,9 @@ def test_a_box_free_in_the_plane_is_pushed_by_its_position(tmp_path, seed):
     step's floor gets it there (it crept in by 0.3 mm steps and stopped, final error
     0.057; now 300 steps)."""
     problem, schema = _learned(tmp_path, BOX, seed=seed)
-    world = problem.make_world(seed=seed)
+    result, error, world = _run(problem, schema, seed=seed)
     groups = [{world.observation_names[i] for i in g} for g in schema.modes.groups]
     assert groups == [{"hand.x", "hand.y"}, {"box.x", "box.y"}]
-    result, error, world = _run(problem, schema, seed=seed)
     assert result.success and result.modes[:2] == (0, 1), (result.final_error, result.modes)
     assert world.object_pose("box")[2] == pytest.approx(0.3)  # never rotated
     assert error[-1] < 0.02
