@@ -24,12 +24,15 @@ scored in two ways:
   hand → L 0.996–1.000, L → ball 0.978–0.996.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_boundaries.py [seeds] [cases] \
-        [workers] [steps]
+        [workers] [steps] [runs]
 
 e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, 1 worker).
 ``steps`` multiplies the schedule's stages' steps, one factor for all or one per stage
 (``bench_boundaries.py 5 case1 2 4,1,1``: four times the babbling): how the figures
 depend on how much the exploration saw (the problem files keep the paper's schedules).
+``runs`` > 1 learns each training seed from that many independent explorations
+(``pss.learn(runs=)``) and scores it on the B_ij of the other seeds learned from one run
+(``bench_boundaries.py 5 case3 2 1 4``); nodes are the training schemas'.
 """
 
 from __future__ import annotations
@@ -62,12 +65,12 @@ def _problem(case: str, steps: tuple[float, ...] = (1.0,)):
                                                                            factors)))
 
 
-def _learn(job: tuple[str, int, tuple[float, ...]]):
-    case, seed, steps = job
+def _learn(job: tuple[str, int, tuple[float, ...], int]):
+    case, seed, steps, runs = job
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         start = time.perf_counter()
-        schema = pss.learn(_problem(case, steps), seed=seed, progress=False)
+        schema = pss.learn(_problem(case, steps), seed=seed, runs=runs, progress=False)
     return schema, time.perf_counter() - start
 
 
@@ -148,36 +151,40 @@ def _accuracy(b, coords, before, after, other_coords) -> float:
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        workers: int = 1, steps: tuple[float, ...] = (1.0,)) -> list[dict]:
+        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int = 1) -> list[dict]:
     """One row per (case, boundary): held-out accuracies and node distances per seed (a
-    boundary some seed did not learn: a row naming those seeds); ``steps`` as in the
-    module notes."""
+    boundary some seed did not learn: a row naming those seeds); ``steps`` and ``runs``
+    as in the module notes."""
     rows = []
     for case in cases:
         problem = _problem(case, steps)
-        jobs = [(case, s, steps) for s in range(seeds)]
+        jobs = [(case, s, steps, r) for r in sorted({runs, 1}) for s in range(seeds)]
         if workers > 1:
             with ProcessPoolExecutor(workers) as pool:
-                learned = list(pool.map(_learn, jobs))
+                done = list(pool.map(_learn, jobs))
         else:
-            learned = [_learn(job) for job in jobs]
-        named = [_named(schema, problem.make_world(seed=s).observation_names)
-                 for s, (schema, _) in enumerate(learned)]
+            done = [_learn(job) for job in jobs]
+        held = done[:seeds]  # one run each: the held-out B_ij
+        learned = done[-seeds:]  # ``runs`` runs each: the schemas scored
+        names = [problem.make_world(seed=s).observation_names for s in range(seeds)]
+        named = [_named(schema, names[s]) for s, (schema, _) in enumerate(learned)]
+        tests = [_named(schema, names[s]) for s, (schema, _) in enumerate(held)]
         geometry = _Geometry(problem)
-        for key in sorted(set.union(*(set(n) for n in named))
-                          - set.intersection(*(set(n) for n in named))):
+        both = [n.keys() & t.keys() for n, t in zip(named, tests, strict=True)]
+        for key in sorted(set.union(*(set(n) for n in named + tests))
+                          - set.intersection(*both)):
             rows.append({"case": case, "boundary": " + ".join(key),
-                         "missing_on": [s for s, n in enumerate(named) if key not in n]})
-        for key in sorted(set.intersection(*(set(n) for n in named))):
+                         "missing_on": [s for s, n in enumerate(both) if key not in n]})
+        for key in sorted(set.intersection(*both)):
             accuracy = np.full((seeds, seeds), np.nan)
             onset = np.full((seeds, seeds), np.nan)
             nodes = []
-            onsets = [_onsets(learned[s][0], named[s][key][0]) for s in range(seeds)]
+            onsets = [_onsets(held[s][0], tests[s][key][0]) for s in range(seeds)]
             for train in range(seeds):
                 b, coords = named[train][key]
                 for test in range(seeds):
                     if test != train:
-                        other, other_coords = named[test][key]
+                        other, other_coords = tests[test][key]
                         accuracy[train, test] = _accuracy(b, coords, other.before, other.after,
                                                           other_coords)
                         onset[train, test] = _accuracy(b, coords, *onsets[test],
@@ -187,7 +194,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
             b, coords = named[0][key]
             dk = len(b.cause_idx)
             delta, oracle = geometry.oracle(
-                [(named[s][key][1], len(named[s][key][0].cause_idx), *onsets[s])
+                [(tests[s][key][1], len(tests[s][key][0].cause_idx), *onsets[s])
                  for s in range(seeds)])
             rows.append({
                 "case": case,
@@ -210,7 +217,8 @@ def main() -> None:
     cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
     workers = int(sys.argv[3]) if len(sys.argv) > 3 else 1
     steps = tuple(map(float, sys.argv[4].split(","))) if len(sys.argv) > 4 else (1.0,)
-    for row in run(seeds, cases, workers, steps):
+    runs = int(sys.argv[5]) if len(sys.argv) > 5 else 1
+    for row in run(seeds, cases, workers, steps, runs):
         if "missing_on" in row:
             print(f"{row['case']} boundary in {row['boundary']}: not learned on seeds "
                   f"{row['missing_on']}, not scored")

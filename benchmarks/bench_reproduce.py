@@ -5,9 +5,11 @@ run in closed loop (:func:`pss_opt.reproduce.reproduce`, figures off). Prints pe
 success rate, mean steps of the successes, median plan query (ms) and execute (s) times,
 and per case the median learning time.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_reproduce.py [seeds] [cases]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_reproduce.py [seeds] [cases] [runs]
 
-e.g. ``bench_reproduce.py 5 case1,case2`` (default: seeds 0–9 of the three cases, issue 5).
+e.g. ``bench_reproduce.py 5 case1,case2`` (default: seeds 0–9 of the three cases, issue 5);
+``runs`` > 1 learns each schema from that many independent explorations
+(``bench_reproduce.py 10 case3 4``).
 """
 
 from __future__ import annotations
@@ -21,17 +23,19 @@ import numpy as np
 from pss_opt.reproduce import reproduce
 
 
-def run(seeds: int = 10, cases: tuple[str, ...] = ("case1", "case2", "case3")) -> list[dict]:
+def run(seeds: int = 10, cases: tuple[str, ...] = ("case1", "case2", "case3"),
+        runs: int = 1) -> list[dict]:
     """One row per (case, task): success rate and times over ``seeds`` seeds."""
     rows = []
     with tempfile.TemporaryDirectory() as out, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for case in cases:
-            reports = [reproduce(case, seed=s, out_dir=out, figures=False) for s in range(seeds)]
+            reports = [reproduce(case, seed=s, runs=runs, out_dir=out, figures=False)
+                       for s in range(seeds)]
             learn_s = float(np.median([r["timings"]["learn_s"] for r in reports]))
             for n, task in enumerate(reports[0]["tasks"]):
-                runs = [r["tasks"][n] for r in reports]
-                ok = [t for t in runs if t["success"]]
+                done = [r["tasks"][n] for r in reports]
+                ok = [t for t in done if t["success"]]
                 plan = [r["timings"]["plan_ms"][task["name"]] for r in reports]
                 execute = [r["timings"]["execute_s"][task["name"]] for r in reports]
                 rows.append({
@@ -40,7 +44,7 @@ def run(seeds: int = 10, cases: tuple[str, ...] = ("case1", "case2", "case3")) -
                     "steps": float(np.mean([t["steps"] for t in ok])) if ok else float("nan"),
                     "plan_ms": _median(plan), "execute_s": _median(execute),
                     "learn_s": learn_s,
-                    "failures": "; ".join(sorted({_why(t) for t in runs if not t["success"]})),
+                    "failures": "; ".join(sorted({_why(t) for t in done if not t["success"]})),
                 })
     return rows
 
@@ -59,7 +63,7 @@ def _why(task: dict) -> str:
 def main() -> None:
     seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 10
     cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
-    rows = run(seeds, cases)
+    rows = run(seeds, cases, int(sys.argv[3]) if len(sys.argv) > 3 else 1)
     head = ("case", "task", "success", "steps", "plan_ms", "execute_s", "learn_s", "failures")
     print(" | ".join(f"{h:>18}" if h != "failures" else h for h in head))
     for row in rows:

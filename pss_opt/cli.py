@@ -38,7 +38,7 @@ def _learn(args) -> None:
     from .learn import learn
 
     problem = _problem_or_exit(args.problem)
-    schema = learn(problem, seed=args.seed, progress=not args.quiet)
+    schema = learn(problem, seed=args.seed, runs=args.runs, progress=not args.quiet)
     out = Path(args.out or f"{problem.name}.schema")
     schema.save(out)
     modes = schema.modes
@@ -63,7 +63,7 @@ def _reproduce(args) -> None:
 
     names = problem_names() if args.problem == "all" else [args.problem]
     for name in names:
-        report = reproduce(name, seed=args.seed, out_dir=args.out)
+        report = reproduce(name, seed=args.seed, runs=args.runs, out_dir=args.out)
         done = sum(bool(t["success"]) for t in report["tasks"])
         print(f"{report['problem']}: {done}/{len(report['tasks'])} tasks succeeded, "
               f"{report['exploration_steps']} exploration steps, learning "
@@ -87,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     learn = sub.add_parser("learn", help="explore a problem's world and save the learned schema")
     learn.add_argument("problem", help="a problem name in problems/ or a TOML path")
     learn.add_argument("--seed", type=int, default=0)
+    learn.add_argument("--runs", type=int, default=1,
+                       help="independent explorations learned together (default: 1)")
     learn.add_argument("--out", help="schema file to write (default: <name>.schema)")
     learn.add_argument("--quiet", action="store_true", help="no progress bar")
     learn.set_defaults(func=_learn)
@@ -104,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
                                            "<out>/<case>/report.json and figures")
     rep.add_argument("problem", help="case1, case2, case3, a TOML path, or 'all'")
     rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--runs", type=int, default=1,
+                     help="independent explorations learned together (default: 1, the paper)")
     rep.add_argument("--out", default="out", help="output folder (default: out)")
     rep.set_defaults(func=_reproduce)
     return parser

@@ -27,15 +27,17 @@ __all__ = ["reproduce", "PLANNER_OPTIONS"]
 PLANNER_OPTIONS: Mapping[str, Any] = {"extrapolate": 0.1}
 
 
-def reproduce(problem: str | Problem, *, seed: int = 0, out_dir: str | Path = "out",
-              planner_options: Mapping[str, Any] | None = None, max_steps: int = 600,
-              figures: bool = True) -> dict:
+def reproduce(problem: str | Problem, *, seed: int = 0, runs: int = 1,
+              out_dir: str | Path = "out", planner_options: Mapping[str, Any] | None = None,
+              max_steps: int = 600, figures: bool = True) -> dict:
     """Learn ``problem`` with ``seed``, run its tasks and write the report.
 
     Parameters
     ----------
     problem : a problem name (``pss_opt.problem_names()``) or a loaded :class:`Problem`.
     seed : seeds the world and the exploration.
+    runs : independent explorations learned together (:func:`pss_opt.learn`); the paper
+        explores once.
     out_dir : the report goes to ``out_dir/<problem name>/report.json``.
     planner_options : keyword options of :class:`~pss_opt.plan.Planner`; default
         :data:`PLANNER_OPTIONS`.
@@ -58,7 +60,7 @@ def reproduce(problem: str | Problem, *, seed: int = 0, out_dir: str | Path = "o
     out = Path(out_dir) / problem.name
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    schema = learn(problem, seed=seed, progress=False)
+    schema = learn(problem, seed=seed, runs=runs, progress=False)
     learn_s = time.perf_counter() - start
     kinematics = validate.kinematics(schema, problem)
     options = dict(PLANNER_OPTIONS if planner_options is None else planner_options)
@@ -77,6 +79,7 @@ def reproduce(problem: str | Problem, *, seed: int = 0, out_dir: str | Path = "o
     report = {
         "problem": problem.name,
         "seed": int(seed),
+        "runs": int(runs),
         "exploration_steps": int(schema.exploration_steps),
         "groups": [list(map(int, g)) for g in schema.modes.groups],
         "modes": [list(map(int, m)) for m in schema.modes.modes],

@@ -34,8 +34,9 @@ class _CallableModule(types.ModuleType):
     """``pss_opt.learn`` is both this subpackage and, called, :func:`learn` (the public
     contract ``pss.learn(problem, seed=0)``) without hiding the subpackage's modules."""
 
-    def __call__(self, problem, *, seed: int = 0, progress: bool = True) -> BodySchema:
-        return learn(problem, seed=seed, progress=progress)
+    def __call__(self, problem, *, seed: int = 0, runs: int = 1, progress: bool = True
+                 ) -> BodySchema:
+        return learn(problem, seed=seed, runs=runs, progress=progress)
 
 
 sys.modules[__name__].__class__ = _CallableModule

@@ -393,6 +393,7 @@ _ROTATING = ((0.01, 1.0),)
 # The effect's own rotating frame for a point touching a posed body (w, σ_s / data scale of u)
 _EFFECT = ((0.3, 1.0),)
 _SCREEN_EVENTS, _SCREEN_KEEP = 80, 4  # rotating frames: screened on 80 events, best 4 kept
+_SELECT_EVENTS = 500  # the selection's CV runs on at most this many events, spread over the log
 # A chosen rotating frame is fitted on B_ij plus the sustained contacts (one per grid cell of
 # this x the data scale of u), each with a free twin this x the data scale outward along the
 # effect's step, with σ_s this x the data scale of u (see the module notes) ...
@@ -1332,6 +1333,9 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
             free_body: bool = False) -> tuple[np.ndarray, float, float, float, tuple | None]:
     """(D, w, σ_s, CV accuracy, rotation) of the chosen candidate (see the module notes);
     ``free_body``: the contact frame's candidate only."""
+    if len(before) > _SELECT_EVENTS:  # several runs' logs: the choice needs no more
+        sub = np.linspace(0, len(before) - 1, _SELECT_EVENTS).round().astype(int)
+        before, after = before[sub], after[sub]
     n, dl = len(before), before.shape[1] - dk
     candidates = [(frame if use_frame else np.zeros((dk, dl)), weight, factor, None)
                   for use_frame, weight, factor in _CANDIDATES

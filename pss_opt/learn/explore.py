@@ -35,9 +35,9 @@ Two stage kinds, both driven by the problem file's schedule:
     0.1 of the best). Measured: case 2 push-ball 6/10 -> 9/10 on seeds 0-9 (12/20 ->
     19/20 on 0-19), reach-avoiding 10/10 kept; cases 1 and 3 explore exactly as before.
 
-    Chains of three or more groups through a body with more coordinates than the hand (a
-    held tool, whose angle is observed too: case 3's hand → tool → ball, paper 4.3 step 5)
-    can be re-reached exactly: the world is deterministic, so replaying the recorded joint
+    Chains through a body with more coordinates than the hand (a held tool, whose angle
+    is observed too: case 3's hand → tool, paper 4.3 step 3, and hand → tool → ball,
+    step 5) can be re-reached exactly: the world is deterministic, so replaying the recorded joint
     actions Δθ of an onset's episode from a start equal to its own (θ and **y** within the
     modes' stillness tolerance) grasps the tool at the recorded point and meets the ball
     at the recorded contact, where following the hand path with G_{θ,hand} often grasps
@@ -56,6 +56,14 @@ Two stage kinds, both driven by the problem file's schedule:
     the ball's start whose first move points most at the target (contact frame, gain 4)
     succeeds 7/10 → 6/10 and 3/10 → 4/10 following the hand path, 8/10 → 10/10 and
     5/10 → 7/10 replaying the recorded actions. Cases 1 and 2 explore exactly as before.
+    The grasp of the tool (hand → tool, a chain of two) is replayed and looked around the
+    same way (no shorter chain is held before it, so every look goes around a recorded
+    grasp and the tip meets the tool elsewhere). Measured on case 3 against 0715766, over
+    every pair of seeds 0-9 (one seed's F on another's B_ij): tool → ball 0.927 → 0.936
+    (worst pair 0.758 → 0.805), hand → tool 0.895 → 0.908 (0.661 → 0.645); both tasks
+    reached 16/20 → 16/20 on seeds 0-9 and 11/20 → 16/20 on seeds 10-19; seed 0's ball
+    regions hold 0.97 → 1.00 of seed 3's ball positions, but over all pairs 0.87 → 0.79
+    (seed 9 pushes the ball in 787 samples and its regions hold 0.02-0.22 of the others').
 
 Everything here sees only θ, Δθ and **y** as arrays; the joint limits are the robot's own.
 """
@@ -84,6 +92,7 @@ class Recorder:
     def __init__(self, world, *, total: int, progress: bool = True):
         self.world = world
         self._rows: dict[str, list] = {k: [] for k in ("theta", "action", "y", "starts", "stage")}
+        self._runs: list[ExplorationLog] = []
         self._bar = None
         if progress and sys.stderr.isatty():
             from tqdm.auto import tqdm
@@ -123,8 +132,21 @@ class Recorder:
         return np.array(self._rows["y"][-n:])
 
     def log(self) -> ExplorationLog:
+        """The log of the current run (what its exploration may learn from)."""
         return ExplorationLog(*(np.array(self._rows[k]) for k in
                                 ("theta", "action", "y", "starts", "stage")))
+
+    def next_run(self) -> None:
+        """Start another, independent run: later :meth:`log` calls see only its samples."""
+        self._runs.append(self.log())
+        self._rows = {k: [] for k in self._rows}
+
+    def logs(self) -> ExplorationLog:
+        """Every run's log, one after the other."""
+        out = self.log()
+        for earlier in reversed(self._runs):
+            out = earlier.concat(out)
+        return out
 
     def close(self) -> None:
         if self._bar is not None:
@@ -335,8 +357,7 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
         # A chain through a body with more coordinates than the hand (a held tool: its
         # angle too): onsets of episodes that started exactly like this one are reached
         # by replaying their joint actions (the module notes).
-        deep = len(chain) >= 3 and any(len(experience.modes.groups[g]) > len(hand)
-                                       for g in chain)
+        deep = any(len(experience.modes.groups[g]) > len(hand) for g in chain)
         same = np.array([_same_start(experience, s, rec.theta, y) for s, _, _ in onsets]) \
             if deep else np.zeros(len(onsets), dtype=bool)
         replayable = [o for o, keep in zip(onsets, same, strict=True) if keep]

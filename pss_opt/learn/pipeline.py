@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from .explore import Recorder, babble, explore, kinematics_map
 from .log import ExplorationLog
 from .modes import find_modes
@@ -16,7 +17,7 @@ from .schema import BodySchema, GroupMap
 __all__ = ["learn", "fit_schema"]
 
 
-def learn(problem, *, seed: int = 0, progress: bool = True) -> BodySchema:
+def learn(problem, *, seed: int = 0, runs: int = 1, progress: bool = True) -> BodySchema:
     """Explore ``problem``'s world with its schedule and learn a :class:`BodySchema`.
 
     Parameters
@@ -24,27 +25,44 @@ def learn(problem, *, seed: int = 0, progress: bool = True) -> BodySchema:
     problem : a loaded problem (``pss_opt.load_problem``); only its ``schedule`` and
         ``make_world`` are used.
     seed : seeds the world (observation permutation, start poses, noise) and exploration.
+    runs : independent explorations of the one world, each the whole schedule from its
+        first stage and learning only from its own samples; the schema is fitted on all
+        of them. What one run touches depends on its own babbling, whose contacts its
+        later stages replay, so several runs see more of every body than one run with a
+        schedule as many times as long. Measured on case 3, each seed's boundaries on
+        the other seeds' one-run B_ij (seeds 0-9): hand -> tool 0.908 with one run, 0.954
+        with 4 runs (0.927 for one run at 4 x the steps, seeds 0-4); tool -> ball 0.936,
+        0.950 (0.938); both tasks reached on 16 and 20 of 20 seed-tasks.
     progress : show a progress bar over exploration steps (only on a terminal).
     """
+    if isinstance(runs, bool) or not isinstance(runs, int | np.integer) or runs < 1:
+        raise InvalidInputError(f"runs must be an integer >= 1 (independent explorations "
+                                f"of the schedule), got {runs!r}")
     start = time.perf_counter()
     world = problem.make_world(seed=seed)
     lower, upper = np.asarray(world.arm.lower), np.asarray(world.arm.upper)
-    rng = np.random.default_rng([seed, 7])
-    rec = Recorder(world, total=sum(s.steps for s in problem.schedule), progress=progress)
+    rec = Recorder(world, total=runs * sum(s.steps for s in problem.schedule),
+                   progress=progress)
     try:
-        for index, stage in enumerate(problem.schedule):
-            if stage.kind == "babble":
-                babble(rec, steps=stage.steps, reset_interval=stage.reset_interval, stage=index,
-                       rng=rng, lower=lower, upper=upper, max_step=world.max_step)
-            else:
-                explore(rec, steps=stage.steps,
-                        reset_interval=stage.reset_interval, depth=stage.depth, stage=index,
-                        rng=rng, lower=lower, upper=upper, max_step=world.max_step)
+        for run in range(runs):
+            if run:
+                rec.next_run()
+            rng = np.random.default_rng([seed, 7] if run == 0 else [seed, 7, run])
+            for index, stage in enumerate(problem.schedule):
+                if stage.kind == "babble":
+                    babble(rec, steps=stage.steps, reset_interval=stage.reset_interval,
+                           stage=index, rng=rng, lower=lower, upper=upper,
+                           max_step=world.max_step)
+                else:
+                    explore(rec, steps=stage.steps, reset_interval=stage.reset_interval,
+                            depth=stage.depth, stage=index, rng=rng, lower=lower,
+                            upper=upper, max_step=world.max_step)
     finally:
         rec.close()
     explored = time.perf_counter()
-    schema = fit_schema(rec.log(), seed=seed)
-    info = dict(schema.info, explore_s=explored - start, fit_s=time.perf_counter() - explored)
+    schema = fit_schema(rec.logs(), seed=seed)
+    info = dict(schema.info, runs=runs, explore_s=explored - start,
+                fit_s=time.perf_counter() - explored)
     return BodySchema(**{**schema.__dict__, "info": info})
 
 

@@ -583,6 +583,18 @@ def test_case1_hand_box_reaches_the_target_on_the_full_schedule():
         assert schedule_held_out("case1", b, seed, onsets=True).mean() >= MIN_ACCURACY
 
 
+def test_case1_hand_box_reaches_the_target_with_four_runs():
+    """What the full schedule's one run misses (the test above): seed 0 learned from four
+    independent runs classifies the onsets of each of seeds 1-4 (one run each) with
+    >= 95 % accuracy. Measured 1.000, 0.955, 0.963, 1.000 (seeds 5-9: 0.985, 1.000, 1.000,
+    0.970, 0.920; over seeds 0-4 x 0-9, mean 0.974, worst pair 0.907)."""
+    world = pss.load_problem("case1").make_world(seed=0)
+    (b,) = [b for b in four_runs("case1").boundaries
+            if names(world, b.cause_idx) == ("hand.x", "hand.y")]
+    for seed in (1, 2, 3, 4):
+        assert schedule_held_out("case1", b, seed, onsets=True).mean() >= MIN_ACCURACY, seed
+
+
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_boundaries_reach_the_target_with_four_times_the_babbling(case):
     """The schedule with its babbling four times as long (12,000 steps instead of the
@@ -703,11 +715,13 @@ def test_sustained_pushes_train_free_and_line_held_bodies(monkeypatch):
         assert calls == [] and not any(b.svm.uses_frame for b in paper), case
 
 
-# Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.860
-# (seed 1), 0.922 (seed 2; before the onsets' twins 0.871, 0.879); tool -> ball 0.923, 0.920
-# (before its surface samples: 0.93, 0.67). Over train x test seeds 0-4: hand -> tool
-# 0.84-0.96 (mean 0.895; before 0.73-0.97, mean 0.856), tool -> ball 0.78-0.96 (mean
-# 0.905); a classifier that knows the L's shape: 0.97-0.99.
+# Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.889,
+# 0.893, 0.950, 0.871 on seeds 1-4 (0.860, 0.922, ... before the tool's grasp was replayed
+# and looked around in stage 3, learn/explore.py); tool -> ball 0.971, 0.976, 0.969, 0.918
+# (before: 0.923, 0.920; before its surface samples: 0.93, 0.67). Over train x test seeds
+# 0-4: hand -> tool mean 0.905, worst pair 0.858 (before 0.895, 0.839), tool -> ball 0.951,
+# 0.876 (before 0.905, 0.775); over seeds 0-9: 0.908, 0.645 and 0.936, 0.805. A classifier
+# that knows the L's shape: 0.97-0.99.
 CASE3_HELD_OUT = {("hand.x", "hand.y"): 0.85, ("tool.angle", "tool.x", "tool.y"): 0.9}
 
 
@@ -720,11 +734,32 @@ def test_case3_boundaries_on_another_seeds_contacts():
         assert correct.mean() >= CASE3_HELD_OUT[cause], (cause, correct.mean())
 
 
-@pytest.mark.xfail(strict=True, reason="case 3: 0.860 hand -> tool, 0.923 tool -> ball on "
-                   "seed 1's contacts; faces of the L one seed never touched (issue #4)")
+@pytest.mark.xfail(strict=True, reason="case 3 hand -> tool: 0.889 on seed 1's contacts "
+                   "(tool -> ball 0.971); faces of the L one run never touched (issue #4)")
 def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
     for b in case3_schema(0).boundaries:
         assert case3_held_out(b, 1).mean() >= MIN_ACCURACY
+
+
+@functools.cache
+def four_runs(case: str):
+    """Seed 0 learned from four independent explorations of the paper's schedule."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return pss.learn(pss.load_problem(case), seed=0, runs=4, progress=False)
+
+
+def test_case3_boundaries_reach_the_target_with_four_runs():
+    """Seed 0 learned from four independent explorations of the paper's schedule
+    (``pss.learn(runs=4)``): each boundary classifies the B_ij of each of seeds 1-4 (one
+    run each) with >= 95 % accuracy on the mean. One run's F misses the faces of the L its
+    babbling never touched, which the other seeds' replays touch many times; a run four
+    times as long replays its own few grasps (0.927, 0.938 over seeds 0-4 x 0-9)."""
+    for b in four_runs("case3").boundaries:
+        # measured: hand -> tool 0.951, 0.967, 0.975, 0.931; tool -> ball 0.965, 0.952,
+        # 0.966, 0.953 (bench_boundaries.py 5 case3 2 1 4: mean over seeds 0-4 x 0-4 ...)
+        correct = [case3_held_out(b, s).mean() for s in (1, 2, 3, 4)]
+        assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.92, correct
 
 
 @pytest.mark.parametrize("case", CASES)

@@ -87,6 +87,44 @@ def test_same_seed_same_schema_and_different_seed_differs(learned):
     assert not np.array_equal(a.log.y[:100], c.log.y[:100])
 
 
+def test_runs_explore_independently_and_are_learned_together(monkeypatch):
+    """``runs``: the first run is the one-run exploration, the next starts over (its aims
+    come from its own samples only), and the schema is fitted on all of them."""
+    from pss_opt.learn.explore import Experience
+
+    problem = pss.load_problem("case2")
+    problem = replace(problem, schedule=tuple(replace(s, steps=600) for s in problem.schedule))
+    one = pss.learn(problem, seed=1, progress=False)
+    seen, real = [], Experience.from_log.__func__
+
+    def spy(cls, log):
+        seen.append(len(log))
+        return real(cls, log)
+
+    monkeypatch.setattr(Experience, "from_log", classmethod(spy))
+    two = pss.learn(problem, seed=1, runs=2, progress=False)
+    n = len(one.log)
+    assert len(two.log) == 2 * n and two.log.starts[n]
+    assert two.exploration_steps == 2 * one.exploration_steps and two.info["runs"] == 2
+    np.testing.assert_array_equal(two.log.y[:n], one.log.y)
+    np.testing.assert_array_equal(two.log.theta[:n], one.log.theta)
+    assert not np.allclose(two.log.theta[n:n + 200], one.log.theta[:200])  # its own babbling
+    # the explore stage's aims in each run read that run's samples alone
+    drops = np.flatnonzero(np.diff(seen) < 0)
+    assert len(drops) == 1 and max(seen) < n and max(seen[drops[0] + 1:]) < n
+    np.testing.assert_array_equal(two.log.stage[n:], one.log.stage)
+    assert sorted(two.modes.groups) == sorted(one.modes.groups)
+    # the same seed and runs: the same log
+    again = pss.learn(problem, seed=1, runs=2, progress=False)
+    np.testing.assert_array_equal(again.log.y, two.log.y)
+
+
+@pytest.mark.parametrize("runs", [0, -1, 1.5, True, "2"])
+def test_runs_must_be_a_positive_integer(runs):
+    with pytest.raises(pss.PssError, match="runs must be an integer >= 1"):
+        pss.learn(pss.load_problem("case2"), runs=runs, progress=False)
+
+
 def test_permuting_the_observations_permutes_the_structure(learned):
     """The learner reads arrays only: the same exploration with y's columns permuted gives
     the same modes, with group indices mapped through the permutation."""
@@ -129,9 +167,10 @@ def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
 
 
 # Case 3's regions, trained on seed 0, held out seed 3 (measured): the tool, carried by the
-# hand, 0.95 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
+# hand, 0.98 inside the ellipsoids (raw samples 0.52: a 3-D pose is sparse at the thinning
 # radius; 0.95 before the hand -> tool boundary's own frame); the ball, pushed through the
-# tool, 0.97 (0.91 before the tool -> ball boundary's surface samples moved its curves onto
+# tool, 1.00 of seed 3's 873 positions (0.97 of 1,719 before stage 3 replayed the tool's
+# grasps; 0.91 before the tool -> ball boundary's surface samples moved its curves onto
 # the L, 0.74 before exploration replayed its onsets and looked for new contacts around
 # them, learn/explore.py).
 @pytest.mark.parametrize("body,quiet,rate", [("tool", ("ball",), 0.9), ("ball", (), 0.9)])
@@ -144,4 +183,4 @@ def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
     columns = [names[i] for i in schema.modes.groups[group]]
     points = tip_positions(other.log, other_world.observation_names, body, columns, quiet)
     inside = schema.reachable.contains(group, points, method="ellipsoid")
-    assert len(points) > 1000 and np.mean(inside) >= rate, np.mean(inside)
+    assert len(points) > 800 and np.mean(inside) >= rate, np.mean(inside)
