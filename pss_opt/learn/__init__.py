@@ -32,7 +32,8 @@ __all__ = ["learn", "fit_schema", "BodySchema", "GroupMap", "ExplorationLog", "M
 
 class _CallableModule(types.ModuleType):
     """``pss_opt.learn`` is both this subpackage and, called, :func:`learn` (the public
-    contract ``pss.learn(problem, seed=0)``) without hiding the subpackage's modules."""
+    contract ``pss.learn(problem, seed=0)``, with ``runs=``) without hiding the
+    subpackage's modules."""
 
     def __call__(self, problem, *, seed: int = 0, runs: int = 1, progress: bool = True
                  ) -> BodySchema:

@@ -1333,7 +1333,8 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
             free_body: bool = False) -> tuple[np.ndarray, float, float, float, tuple | None]:
     """(D, w, σ_s, CV accuracy, rotation) of the chosen candidate (see the module notes);
     ``free_body``: the contact frame's candidate only."""
-    if len(before) > _SELECT_EVENTS:  # several runs' logs: the choice needs no more
+    everything = before, after
+    if len(before) > _SELECT_EVENTS:  # a long log (several runs): chosen on a spread subset
         sub = np.linspace(0, len(before) - 1, _SELECT_EVENTS).round().astype(int)
         before, after = before[sub], after[sub]
     n, dl = len(before), before.shape[1] - dk
@@ -1365,16 +1366,29 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
             continue
         if default is None:
             default = correct
-            chosen = (shift, weight, sigma, float(correct.mean()), rotation)
+            chosen = (shift, weight, sigma, float(correct.mean()), rotation, candidate)
             continue
         gain = correct.mean() - default.mean()
         paired_se = np.sqrt(np.sum((correct - default) ** 2)) / len(correct)
         margin = 0.0 if rotation is not None else paired_se  # see the module notes
         if correct.mean() > chosen[3] + 1e-12 and gain > margin:
-            chosen = (shift, weight, sigma, float(correct.mean()), rotation)
+            chosen = (shift, weight, sigma, float(correct.mean()), rotation, candidate)
     if chosen is None:
         return np.zeros((dk, dl)), 1.0, scale, float("nan"), None
-    return chosen
+    shift, weight, sigma, cv, rotation, candidate = chosen
+    if len(everything[0]) > n:  # σ_s from the data scale of all the events
+        sigma = _sigma(*everything, candidate, scale)
+    return shift, weight, sigma, cv, rotation
+
+
+def _sigma(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float) -> float:
+    """σ_s of a candidate (D, w, factor, rotation): ``factor`` x the data scale of u (of x,
+    ``scale``, for the paper's kernel)."""
+    shift, weight, factor, rotation = candidate
+    if not (rotation is not None or np.any(shift != 0) or weight != 1.0):
+        return factor * scale
+    u = _to_u(np.vstack([before, after]), shift, weight, rotation)
+    return factor * float(np.sqrt(np.sum(np.var(u, axis=0))))
 
 
 def _cv(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float, nu: float,
@@ -1382,13 +1396,11 @@ def _cv(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float, n
     """(which samples, before then after, the held-out folds classify correctly, σ_s) of
     a candidate (D, w, factor, rotation); None when it cannot be fitted. σ_s is ``factor``
     x the data scale of u (of x for the paper's kernel)."""
-    shift, weight, factor, rotation = candidate
+    shift, weight, _, rotation = candidate
     n = len(before)
     fold = np.arange(n) % folds
     u_b, u_a = _to_u(before, shift, weight, rotation), _to_u(after, shift, weight, rotation)
-    framed = rotation is not None or np.any(shift != 0) or weight != 1.0
-    sigma = factor * (float(np.sqrt(np.sum(np.var(np.vstack([u_b, u_a]), axis=0))))
-                      if framed else scale)
+    sigma = _sigma(before, after, candidate, scale)
     if sigma == 0.0:
         return None, sigma
     correct = np.zeros(2 * n)

@@ -26,13 +26,14 @@ def learn(problem, *, seed: int = 0, runs: int = 1, progress: bool = True) -> Bo
         ``make_world`` are used.
     seed : seeds the world (observation permutation, start poses, noise) and exploration.
     runs : independent explorations of the one world, each the whole schedule from its
-        first stage and learning only from its own samples; the schema is fitted on all
-        of them. What one run touches depends on its own babbling, whose contacts its
-        later stages replay, so several runs see more of every body than one run with a
-        schedule as many times as long. Measured on case 3, each seed's boundaries on
-        the other seeds' one-run B_ij (seeds 0-9): hand -> tool 0.908 with one run, 0.954
-        with 4 runs (0.927 for one run at 4 x the steps, seeds 0-4); tool -> ball 0.936,
-        0.950 (0.938); both tasks reached on 16 and 20 of 20 seed-tasks.
+        first stage and aiming only from its own samples (the world's start poses and
+        noise draw on, so runs differ there too); the schema is fitted on all of them.
+        What one run touches depends on its own babbling, whose contacts its later stages
+        replay, so several runs see more of every body than one run with a schedule as
+        many times as long. Measured on case 3, each seed's boundaries on the other
+        seeds' one-run B_ij (seeds 0-9): hand -> tool 0.908 with one run, 0.954 with 4
+        runs (0.927 for one run at 4 x the steps, seeds 0-4); tool -> ball 0.936, 0.950
+        (0.938); both tasks reached on 16 and 20 of the 20 seed-tasks.
     progress : show a progress bar over exploration steps (only on a terminal).
     """
     if isinstance(runs, bool) or not isinstance(runs, int | np.integer) or runs < 1:

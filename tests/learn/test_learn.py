@@ -104,19 +104,35 @@ def test_runs_explore_independently_and_are_learned_together(monkeypatch):
     monkeypatch.setattr(Experience, "from_log", classmethod(spy))
     two = pss.learn(problem, seed=1, runs=2, progress=False)
     n = len(one.log)
-    assert len(two.log) == 2 * n and two.log.starts[n]
-    assert two.exploration_steps == 2 * one.exploration_steps and two.info["runs"] == 2
+    assert two.log.starts[n] and two.info["runs"] == 2
+    for k, stage in enumerate(problem.schedule):  # the second run is the whole schedule
+        count = np.count_nonzero(two.log.stage[n:] == k)
+        assert stage.steps <= count <= stage.steps + stage.steps // 10 + 1
     np.testing.assert_array_equal(two.log.y[:n], one.log.y)
     np.testing.assert_array_equal(two.log.theta[:n], one.log.theta)
     assert not np.allclose(two.log.theta[n:n + 200], one.log.theta[:200])  # its own babbling
     # the explore stage's aims in each run read that run's samples alone
     drops = np.flatnonzero(np.diff(seen) < 0)
     assert len(drops) == 1 and max(seen) < n and max(seen[drops[0] + 1:]) < n
-    np.testing.assert_array_equal(two.log.stage[n:], one.log.stage)
     assert sorted(two.modes.groups) == sorted(one.modes.groups)
     # the same seed and runs: the same log
     again = pss.learn(problem, seed=1, runs=2, progress=False)
     np.testing.assert_array_equal(again.log.y, two.log.y)
+
+
+def test_case3_stage_3_replays_and_looks_around_the_tools_grasps(learned):
+    """Stage 3 (hand -> tool, a chain through a body with a pose) starts episodes with
+    the exact joint steps of an earlier episode: replays of a recorded grasp, or the way to
+    just before one, to go around it (learn/explore.py)."""
+    schema, _ = learned("case3", 0)
+    log = schema.log
+    firsts = np.flatnonzero(log.starts)
+    opening = {k: log.action[k + 1:k + 6].tobytes() for k in firsts}  # first 5 steps
+    stage3 = [k for k in firsts if log.stage[k] == 1]
+    replayed = [k for k in stage3 if any(opening[j] == opening[k] for j in firsts if j < k)]
+    # measured: 5 of 31 (following the grasp's hand path reaches the tool on most
+    # episodes, so replays are rare; none when only chains of three were replayed)
+    assert len(replayed) >= 3, (len(replayed), len(stage3))
 
 
 @pytest.mark.parametrize("runs", [0, -1, 1.5, True, "2"])
