@@ -438,10 +438,11 @@ def test_case3_tool_ball_curves_follow_f_and_the_l():
         # walked: 0.63-0.89 of the worst curve).
         assert np.mean(off < 0.01) >= 0.95, (curve.fixed, np.mean(off < 0.01))
         d = l_tool_distance(curve.nodes[:, tool], curve.fixed[[c - 3 for c in ball]])
-        # Measured (seed 0): medians 0.0013 and 0.0011, max 0.004 and 0.005 at the two
-        # levels (before the surface samples: medians 0.0027, 0.0105, the worst node 0.054
-        # inside the L, where F = 0 ran). Seeds 1-4: medians 0.0005-0.0017, max ≤ 0.005
-        # but for one node of seed 4, 0.035.
+        # Measured (seed 0): median 0.0014 and max 0.0046 over its levels (before stage 3
+        # replayed the tool's grasps: medians 0.0013 and 0.0011, max 0.004 and 0.005; before
+        # the surface samples: medians 0.0027, 0.0105, the worst node 0.054 inside the L,
+        # where F = 0 ran). Seeds 1-4: medians 0.0007-0.0012, max 0.002-0.010 (before:
+        # ≤ 0.005 but for one node of seed 4, 0.035).
         assert np.median(np.abs(d)) < 0.005, (curve.fixed, np.round(d, 3))
         assert np.abs(d).max() < 0.02, (curve.fixed, np.round(d, 3))  # the issue's target
 
@@ -465,11 +466,12 @@ def test_case3_hand_tool_curve_lies_on_the_l():
         n = len(curve.nodes)
         d = l_tool_distance(np.broadcast_to(curve.fixed[tool], (n, 3)), curve.nodes[:, hand],
                             radius=0.01)
-        # Measured (seed 0): median 0.0007, max 0.015 (before the onsets' twins: 0.0038,
-        # 0.009; the paper's kernel on x: 0.013, 0.021). Seeds 1-4: median 0.0007-0.0029,
-        # max 0.012-0.045 (with the contour SQP stopped at 100 steps and the traced polyline
-        # taken on 2 of them: 0.003-0.037; before the twins: 0.002-0.012, 0.012-0.027;
-        # kernel on x: 0.009-0.029, 0.033-0.10).
+        # Measured (seed 0): median 0.0004, max 0.0025 (before stage 3 replayed the tool's
+        # grasps: 0.0007, 0.015; before the onsets' twins: 0.0038, 0.009; the paper's kernel
+        # on x: 0.013, 0.021). Seeds 1-4: median 0.0004-0.0023, max 0.015-0.022 (before:
+        # 0.0007-0.0029, 0.012-0.045; with the contour SQP stopped at 100 steps and the
+        # traced polyline taken on 2 of them: 0.003-0.037; before the twins: 0.002-0.012,
+        # 0.012-0.027; kernel on x: 0.009-0.029, 0.033-0.10).
         assert np.median(np.abs(d)) < 0.01, np.round(d, 3)
         assert np.abs(d).max() < 0.02, np.round(d, 3)
         # the level's slice is F there, as an isotropic expansion on x (the contour solver's)
@@ -587,12 +589,19 @@ def test_case1_hand_box_reaches_the_target_with_four_runs():
     """What the full schedule's one run misses (the test above): seed 0 learned from four
     independent runs classifies the onsets of each of seeds 1-4 (one run each) with
     >= 95 % accuracy. Measured 1.000, 0.955, 0.963, 1.000 (seeds 5-9: 0.985, 1.000, 1.000,
-    0.970, 0.920; over seeds 0-4 x 0-9, mean 0.974, worst pair 0.907)."""
+    0.970, 0.920; over seeds 0-4 x 0-9, mean 0.974, worst pair 0.907). Its curves' nodes
+    lie within 0.02 of the box, over its top too (one run: up to 0.086 there, seed 2)."""
     world = pss.load_problem("case1").make_world(seed=0)
     (b,) = [b for b in four_runs("case1").boundaries
             if names(world, b.cause_idx) == ("hand.x", "hand.y")]
     for seed in (1, 2, 3, 4):
         assert schedule_held_out("case1", b, seed, onsets=True).mean() >= MIN_ACCURACY, seed
+    hand = columns(world, b, ("hand.x", "hand.y"))
+    assert len(b.curves) >= 3
+    for curve in b.curves:  # measured: max 0.0136 (seeds 1-4: 0.0046, 0.0103, 0.010, 0.004)
+        d = rounded_box_distance(curve.nodes[:, hand], np.array([curve.fixed[0], 0.15]),
+                                 np.array([0.2, 0.15]), 0.05)
+        assert np.abs(d).max() < 0.02, (curve.fixed, np.round(d, 3))
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
@@ -754,12 +763,27 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     (``pss.learn(runs=4)``): each boundary classifies the B_ij of each of seeds 1-4 (one
     run each) with >= 95 % accuracy on the mean. One run's F misses the faces of the L its
     babbling never touched, which the other seeds' replays touch many times; a run four
-    times as long replays its own few grasps (0.927, 0.938 over seeds 0-4 x 0-9)."""
+    times as long replays its own few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The
+    curves' nodes lie within 0.02 of the L."""
+    world = pss.load_problem("case3").make_world(seed=0)
+    hand, tool, ball = (("hand.x", "hand.y"), ("tool.x", "tool.y", "tool.angle"),
+                        ("ball.x", "ball.y"))
     for b in four_runs("case3").boundaries:
         # measured: hand -> tool 0.951, 0.967, 0.975, 0.931; tool -> ball 0.965, 0.952,
-        # 0.966, 0.953 (bench_boundaries.py 5 case3 2 1 4: mean over seeds 0-4 x 0-4 ...)
+        # 0.966, 0.953 (bench_boundaries.py 10 case3 2 1 4, every pair of seeds 0-9: mean
+        # 0.954 and 0.950, worst pair 0.867 and 0.852)
         correct = [case3_held_out(b, s).mean() for s in (1, 2, 3, 4)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.92, correct
+        for curve in b.curves:  # measured: max 0.019 and 0.010 (seeds 0-9: ≤ 0.02 on 6)
+            n = len(curve.nodes)
+            if len(b.cause_idx) == 2:
+                at = np.broadcast_to(curve.fixed[[c - 2 for c in columns(world, b, tool)]],
+                                     (n, 3))
+                d = l_tool_distance(at, curve.nodes[:, columns(world, b, hand)], radius=0.01)
+            else:
+                d = l_tool_distance(curve.nodes[:, columns(world, b, tool)],
+                                    curve.fixed[[c - 3 for c in columns(world, b, ball)]])
+            assert np.abs(d).max() < 0.02, np.round(d, 3)
 
 
 @pytest.mark.parametrize("case", CASES)
