@@ -83,11 +83,20 @@ from .motion_map import MotionMap, contact_frame
 _FAST = 0.06  # hand step (per control step) between the waypoints of a recorded path
 _MIN_SPREAD = 0.14  # with 3+ joints, G_{θ,hand}'s local fits spread this x σ1 every way
 
-__all__ = ["Recorder", "babble", "explore", "Experience", "kinematics_map"]
+__all__ = ["Recorder", "babble", "explore", "Experience", "kinematics_map",
+           "schedule_samples"]
+
+
+def schedule_samples(schedule) -> int:
+    """Samples one run of ``schedule`` records: a babbling stage's steps plus its resets,
+    an explore stage's steps (each of its episodes counts its reset as one of them)."""
+    return sum(stage.steps + (-(-stage.steps // stage.reset_interval)
+                              if stage.kind == "babble" else 0) for stage in schedule)
 
 
 class Recorder:
-    """Steps the world and records the exploration log (with a progress bar)."""
+    """Steps the world and records the exploration log (with a progress bar over the
+    ``total`` samples expected, :func:`schedule_samples`; resets are samples too)."""
 
     def __init__(self, world, *, total: int, progress: bool = True):
         self.world = world
@@ -97,12 +106,14 @@ class Recorder:
         if progress and sys.stderr.isatty():
             from tqdm.auto import tqdm
 
-            self._bar = tqdm(total=total, desc="exploring", unit="step", leave=False)
+            self._bar = tqdm(total=total, desc="exploring", unit="sample", leave=False)
 
     def _record(self, theta, action, y, start: bool, stage: int) -> np.ndarray:
         for key, value in (("theta", theta), ("action", action), ("y", y), ("starts", start),
                            ("stage", stage)):
             self._rows[key].append(value)
+        if self._bar is not None:
+            self._bar.update(1)
         return y
 
     def reset(self, stage: int) -> np.ndarray:
@@ -111,8 +122,6 @@ class Recorder:
 
     def step(self, action: np.ndarray, stage: int) -> np.ndarray:
         y = self.world.step(action)
-        if self._bar is not None:
-            self._bar.update(1)
         return self._record(self.world.theta, np.asarray(action, float), y, False, stage)
 
     @property

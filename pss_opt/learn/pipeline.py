@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 
 from ..errors import InvalidInputError
-from .explore import Recorder, babble, explore, kinematics_map
+from .explore import Recorder, babble, explore, kinematics_map, schedule_samples
 from .log import ExplorationLog
 from .modes import find_modes
 from .motion_map import MotionMap
@@ -42,8 +42,7 @@ def learn(problem, *, seed: int = 0, runs: int = 1, progress: bool = True) -> Bo
     start = time.perf_counter()
     world = problem.make_world(seed=seed)
     lower, upper = np.asarray(world.arm.lower), np.asarray(world.arm.upper)
-    rec = Recorder(world, total=runs * sum(s.steps for s in problem.schedule),
-                   progress=progress)
+    rec = Recorder(world, total=runs * schedule_samples(problem.schedule), progress=progress)
     try:
         for run in range(runs):
             if run:

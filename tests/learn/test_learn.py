@@ -135,6 +135,38 @@ def test_case3_stage_3_replays_and_looks_around_the_tools_grasps(learned):
     assert len(replayed) >= 3, (len(replayed), len(stage3))
 
 
+@pytest.mark.parametrize("terminal,progress,shown", [(True, True, True), (True, False, False),
+                                                     (False, True, False)])
+def test_progress_bar_only_on_a_terminal_and_it_ends_full(monkeypatch, terminal, progress,
+                                                          shown):
+    import sys
+
+    import tqdm.auto
+
+    bars = []
+
+    class Bar:  # records what pss.learn asks of tqdm
+        def __init__(self, total, **_):
+            self.total, self.n, self.closed = total, 0, False
+            bars.append(self)
+
+        def update(self, n):
+            self.n += n
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: terminal, raising=False)
+    problem = pss.load_problem("case1")
+    problem = replace(problem, schedule=tuple(replace(s, steps=250) for s in problem.schedule))
+    schema = pss.learn(problem, seed=0, runs=2, progress=progress)
+    assert len(bars) == shown
+    if shown:  # one bar over both runs, full at the end: every recorded sample
+        (bar,) = bars
+        assert bar.closed and bar.n == len(schema.log) == bar.total
+
+
 @pytest.mark.parametrize("runs", [0, -1, 1.5, True, "2"])
 def test_runs_must_be_a_positive_integer(runs):
     with pytest.raises(pss.PssError, match="runs must be an integer >= 1"):
