@@ -57,11 +57,11 @@ def reproduce(problem: str | Problem, *, seed: int = 0, runs: int = 1,
     from .plan import Planner
 
     problem = problem if isinstance(problem, Problem) else load_problem(problem)
+    out = Path(out_dir) / problem.name  # first: a folder it cannot make fails before learning
+    out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     schema = learn(problem, seed=seed, runs=runs, progress=False)
     learn_s = time.perf_counter() - start
-    out = Path(out_dir) / problem.name  # after learning: bad options leave no folder
-    out.mkdir(parents=True, exist_ok=True)
     kinematics = validate.kinematics(schema, problem)
     options = dict(PLANNER_OPTIONS if planner_options is None else planner_options)
     planner = Planner(schema, **options)

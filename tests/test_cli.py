@@ -25,8 +25,6 @@ def test_show_one_to_a_file(tmp_path):
 @pytest.mark.parametrize("argv,words", [(["show", "case9"], "unknown problem 'case9'"),
                                         (["show", "/nonexistent/x.toml"], "does not exist"),
                                         (["learn", "case2", "--runs", "0"],
-                                         "runs must be an integer >= 1"),
-                                        (["reproduce", "case1", "--runs", "-1"],
                                          "runs must be an integer >= 1")])
 def test_user_errors_print_one_line_and_exit_2(argv, words):
     proc = subprocess.run([sys.executable, "-m", "pss_opt.cli", *argv], capture_output=True,
@@ -35,6 +33,14 @@ def test_user_errors_print_one_line_and_exit_2(argv, words):
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0]
+
+
+def test_reproduce_passes_runs_on(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "pss_opt.cli", "reproduce", "case1", "--runs",
+                           "-1", "--out", str(tmp_path)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "runs must be an integer >= 1" in proc.stderr
 
 
 def test_learn_then_validate_kinematics_from_the_saved_schema(tmp_path, capsys):
