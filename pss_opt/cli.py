@@ -53,7 +53,7 @@ def _validate_kinematics(args) -> None:
 
     problem = _problem_or_exit(args.problem)
     schema = (BodySchema.load(args.schema) if args.schema
-              else learn(problem, seed=args.seed, progress=not args.quiet))
+              else learn(problem, seed=args.seed, runs=args.runs, progress=not args.quiet))
     print(kinematics(schema, problem, n=args.n, seed=args.seed))
 
 
@@ -98,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("problem", help="a problem name in problems/ or a TOML path")
     check.add_argument("--schema", help="a saved schema (default: learn one now)")
     check.add_argument("--seed", type=int, default=0)
+    check.add_argument("--runs", type=int, default=1,
+                       help="without --schema: independent explorations learned together")
     check.add_argument("-n", type=int, default=1000, help="random configurations to test")
     check.add_argument("--quiet", action="store_true", help="no progress bar")
     check.set_defaults(func=_validate_kinematics)

@@ -25,6 +25,8 @@ def test_show_one_to_a_file(tmp_path):
 @pytest.mark.parametrize("argv,words", [(["show", "case9"], "unknown problem 'case9'"),
                                         (["show", "/nonexistent/x.toml"], "does not exist"),
                                         (["learn", "case2", "--runs", "0"],
+                                         "runs must be an integer >= 1"),
+                                        (["validate-kinematics", "case2", "--runs", "0"],
                                          "runs must be an integer >= 1")])
 def test_user_errors_print_one_line_and_exit_2(argv, words):
     proc = subprocess.run([sys.executable, "-m", "pss_opt.cli", *argv], capture_output=True,
