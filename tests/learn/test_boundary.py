@@ -138,6 +138,12 @@ def rounded_box_distance(p, center, half, radius):
     return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0) - radius
 
 
+def box_distance(nodes: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """Signed distance of case 1's hand (a 0.05 circle) at ``nodes`` (n, 2: x, y) to the box
+    (0.4 x 0.3 on the floor) at ``level`` (its x)."""
+    return rounded_box_distance(nodes, np.array([level[0], 0.15]), np.array([0.2, 0.15]), 0.05)
+
+
 def test_case2_curve_nodes_lie_on_the_contact_circle():
     world = babble("case2", 0)[0]
     b = named("case2")[(("hand.x", "hand.y"), ("ball.x", "ball.y"))]
@@ -158,8 +164,7 @@ def case1_node_distances():
     box = columns(world, b, ("box.x",))[0]
     out = []
     for curve in b.curves:
-        center = np.array([curve.fixed[0], 0.15])
-        d = rounded_box_distance(curve.nodes[:, hand], center, np.array([0.2, 0.15]), 0.05)
+        d = box_distance(curve.nodes[:, hand], curve.fixed)
         # Only where contacts were observed: pressing on the box's top moves nothing (the
         # floor blocks it), so no transition, no data there; F is extrapolated over it.
         observed = b.after[np.abs(b.after[:, box] - curve.fixed[0]) < 0.05][:, hand]
@@ -205,8 +210,7 @@ def test_case1_learned_curves_start_and_end_on_the_contacts(seed):
     assert x_names[2] == "box.x"
     hand = [x_names.index("hand.x"), x_names.index("hand.y")]
     for curve in b.curves:
-        d = rounded_box_distance(curve.nodes[:, hand], np.array([curve.fixed[0], 0.15]),
-                                 np.array([0.2, 0.15]), 0.05)
+        d = box_distance(curve.nodes[:, hand], curve.fixed)
         # Measured (seeds 0-9): on the side faces ≤ 0.0043; all nodes ≤ 0.013 on seeds 0, 1,
         # 3-6 and 9 (seeds 7, 8: 0.021, 0.028), but seed 2's 0.086 over the top's right half
         # at box 0.645: its 7 free samples there lie 8-11 cm above the top and it has no blocked
@@ -420,13 +424,24 @@ def l_tool_distance(tool, ball, legs=(0.7, 0.3), thickness=0.04, radius=0.1):
     return np.minimum(handle, hook)
 
 
+def l_distance(world, b, nodes: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """Signed distances to case 3's L of a boundary's curve nodes at ``level``: the hand
+    (radius 0.01) at each node against the L at the level (hand -> tool), or the ball at the
+    level against the L at each node (tool -> ball)."""
+    tool = ("tool.x", "tool.y", "tool.angle")
+    if len(b.cause_idx) == 2:
+        pose = level[[c - 2 for c in columns(world, b, tool)]]
+        return l_tool_distance(np.broadcast_to(pose, (len(nodes), 3)),
+                               nodes[:, columns(world, b, ("hand.x", "hand.y"))], radius=0.01)
+    ball = level[[c - 3 for c in columns(world, b, ("ball.x", "ball.y"))]]
+    return l_tool_distance(nodes[:, columns(world, b, tool)], ball)
+
+
 def test_case3_tool_ball_curves_follow_f_and_the_l():
     """Full schedule: the tool -> ball curves (dim y^(k) = 3, a polyline through the
     contacts) lie on F = 0 between their nodes, and their nodes on the L touching the ball."""
     world = pss.load_problem("case3").make_world(seed=0)
     (b,) = [b for b in case3_schema(0).boundaries if len(b.cause_idx) == 3]
-    tool = columns(world, b, ("tool.x", "tool.y", "tool.angle"))
-    ball = columns(world, b, ("ball.x", "ball.y"))
     assert len(b.curves) >= 2
     for curve in b.curves:
         s = np.linspace(0.0, curve.s_max, 400)
@@ -437,7 +452,7 @@ def test_case3_tool_ball_curves_follow_f_and_the_l():
         # 0.19). Seeds 1-4: ≥ 0.95 of every curve (before the chords were subdivided and
         # walked: 0.63-0.89 of the worst curve).
         assert np.mean(off < 0.01) >= 0.95, (curve.fixed, np.mean(off < 0.01))
-        d = l_tool_distance(curve.nodes[:, tool], curve.fixed[[c - 3 for c in ball]])
+        d = l_distance(world, b, curve.nodes, curve.fixed)
         # Measured (seed 0): median 0.0014 and max 0.0046 over its levels (before stage 3
         # replayed the tool's grasps: medians 0.0013 and 0.0011, max 0.004 and 0.005; before
         # the surface samples: medians 0.0027, 0.0105, the worst node 0.054 inside the L,
@@ -459,13 +474,11 @@ def test_case3_hand_tool_curve_lies_on_the_l():
     assert {(name[b.cause_idx[0]], name[b.effect_idx[p]]),
             (name[b.cause_idx[1]], name[b.effect_idx[q]])} == {("hand.x", "tool.x"),
                                                                ("hand.y", "tool.y")}
-    hand = columns(world, b, ("hand.x", "hand.y"))
     tool = [c - 2 for c in columns(world, b, ("tool.x", "tool.y", "tool.angle"))]
     assert len(b.curves) >= 1
     for curve in b.curves:
         n = len(curve.nodes)
-        d = l_tool_distance(np.broadcast_to(curve.fixed[tool], (n, 3)), curve.nodes[:, hand],
-                            radius=0.01)
+        d = l_distance(world, b, curve.nodes, curve.fixed)
         # Measured (seed 0): median 0.0004, max 0.0025 (before stage 3 replayed the tool's
         # grasps: 0.0007, 0.015; before the onsets' twins: 0.0038, 0.009; the paper's kernel
         # on x: 0.013, 0.021). Seeds 1-4: median 0.0004-0.0023, max 0.015-0.022 (before:
@@ -482,8 +495,7 @@ def test_case3_hand_tool_curve_lies_on_the_l():
                                    atol=1e-9)
         # carried rigidly: the curve at a turned and moved tool lies on that tool's L
         moved = curve.fixed + np.array([0.03, -0.02, 0.1])[np.argsort(tool)]
-        dm = l_tool_distance(np.broadcast_to(moved[tool], (n, 3)),
-                             b.curve_for(moved).nodes[:, hand], radius=0.01)
+        dm = l_distance(world, b, b.curve_for(moved).nodes, moved)
         np.testing.assert_allclose(dm, d, atol=1e-9)
 
 
@@ -599,8 +611,7 @@ def test_case1_hand_box_reaches_the_target_with_four_runs():
     hand = columns(world, b, ("hand.x", "hand.y"))
     assert len(b.curves) >= 3
     for curve in b.curves:  # measured: max 0.0136 (seeds 1-4: 0.0046, 0.0103, 0.010, 0.004)
-        d = rounded_box_distance(curve.nodes[:, hand], np.array([curve.fixed[0], 0.15]),
-                                 np.array([0.2, 0.15]), 0.05)
+        d = box_distance(curve.nodes[:, hand], curve.fixed)
         assert np.abs(d).max() < 0.02, (curve.fixed, np.round(d, 3))
 
 
@@ -766,8 +777,6 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     times as long replays its own few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The
     curves' nodes lie within 0.02 of the L."""
     world = pss.load_problem("case3").make_world(seed=0)
-    hand, tool, ball = (("hand.x", "hand.y"), ("tool.x", "tool.y", "tool.angle"),
-                        ("ball.x", "ball.y"))
     for b in four_runs("case3").boundaries:
         # measured: hand -> tool 0.951, 0.967, 0.975, 0.931; tool -> ball 0.965, 0.952,
         # 0.966, 0.953 (bench_boundaries.py 10 case3 2 1 4, every pair of seeds 0-9: mean
@@ -775,14 +784,7 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
         correct = [case3_held_out(b, s).mean() for s in (1, 2, 3, 4)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.92, correct
         for curve in b.curves:  # measured: max 0.019 and 0.010 (seeds 0-9: ≤ 0.02 on 6)
-            n = len(curve.nodes)
-            if len(b.cause_idx) == 2:
-                at = np.broadcast_to(curve.fixed[[c - 2 for c in columns(world, b, tool)]],
-                                     (n, 3))
-                d = l_tool_distance(at, curve.nodes[:, columns(world, b, hand)], radius=0.01)
-            else:
-                d = l_tool_distance(curve.nodes[:, columns(world, b, tool)],
-                                    curve.fixed[[c - 3 for c in columns(world, b, ball)]])
+            d = l_distance(world, b, curve.nodes, curve.fixed)
             assert np.abs(d).max() < 0.02, np.round(d, 3)
 
 
