@@ -59,7 +59,15 @@ Decisions where the paper is silent:
   turns with the cause is what a rigid cause with a pose implies, and the kernel on x
   cannot express it (case 3 seed 4's tool → ball: CV 0.967 against 0.957, inside the
   margin, so it kept the kernel on x; held out 0.61 → 0.77 with the frame; seeds 0–3
-  chose the frame anyway and are unchanged). D is then the translation u is
+  chose the frame anyway and are unchanged). Nor does the best rotating frame give way to
+  the kernel on x or the linear frame unless it classifies fewer by more than the paired
+  standard error: cross-validation on B_ij alone under-rates it, since only a chosen
+  rotating frame is fitted on the surface samples below (case 3 seed 6 learned from four
+  runs: CV 0.885 against the linear frame's 0.892, one standard error 0.01; held out on
+  the other seeds' one-run B_ij 0.80 with the linear frame, 0.92 with its own; every pair
+  of seeds 0–9, four runs on one run: 0.934 → 0.946, worst pair 0.58 → 0.80; one run: no
+  seed of 0–9 changes).
+  D is then the translation u is
   invariant to (D_p0 = D_q1 = 1), which carries samples and curves between levels as a
   linear frame does; :class:`ContactFrameSVM` gives F, ∂F/∂x (through ∂u/∂x), its CasADi
   expression and its slices for either kind. Measured on case 3 (full schedule,
@@ -1358,27 +1366,39 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
     if effect_frame is not None:  # a point touching a posed body: the effect's own frame
         candidates = [(_translation(dl, effect_frame.indices).T, weight, factor, effect_frame)
                       for weight, factor in _EFFECT]
-    chosen, default = None, None
+    chosen, default, turning = None, None, None  # turning: the best rotating frame
     for candidate in candidates:
         shift, weight, _, rotation = candidate
         correct, sigma = _cv(before, after, candidate, scale, nu, solver, folds)
         if correct is None:
             continue
+        entry = (shift, weight, sigma, float(correct.mean()), rotation, candidate, correct)
         if default is None:
             default = correct
-            chosen = (shift, weight, sigma, float(correct.mean()), rotation, candidate)
+            chosen = entry
             continue
+        if rotation is not None and not isinstance(rotation, _Effect) and \
+                (turning is None or entry[3] > turning[3] + 1e-12):
+            turning = entry
         gain = correct.mean() - default.mean()
-        paired_se = np.sqrt(np.sum((correct - default) ** 2)) / len(correct)
-        margin = 0.0 if rotation is not None else paired_se  # see the module notes
+        margin = 0.0 if rotation is not None else _paired_se(correct, default)
         if correct.mean() > chosen[3] + 1e-12 and gain > margin:
-            chosen = (shift, weight, sigma, float(correct.mean()), rotation, candidate)
+            chosen = entry
     if chosen is None:
         return np.zeros((dk, dl)), 1.0, scale, float("nan"), None
-    shift, weight, sigma, cv, rotation, candidate = chosen
+    if turning is not None and chosen[4] is None and \
+            turning[3] >= chosen[3] - _paired_se(turning[6], chosen[6]):
+        chosen = turning  # a posed cause's own frame, unless clearly worse (module notes)
+    shift, weight, sigma, cv, rotation, candidate, _ = chosen
     if len(everything[0]) > n:  # σ_s from the data scale of all the events
         sigma = _sigma(*everything, candidate, scale)
     return shift, weight, sigma, cv, rotation
+
+
+def _paired_se(a: np.ndarray, b: np.ndarray) -> float:
+    """Standard error of the difference in accuracy of two classifiers on the same samples
+    (``a``, ``b``: which each classified correctly)."""
+    return float(np.sqrt(np.sum((a - b) ** 2)) / len(a))
 
 
 def _sigma(before: np.ndarray, after: np.ndarray, candidate: tuple, scale: float) -> float:

@@ -104,6 +104,15 @@ Decisions where the paper is silent:
   :meth:`_Run._slide`): the blocked straight line is left. Case 1 seed 2 pressed the box
   top (its F = 0 4.5–9 cm inside the top, never touched) for 600 steps; now it slides
   over it and reaches the right face (101 steps).
+- A boundary that blocks the straight way and is not the one into the next mode (an
+  obstacle: case 2's ball on the way to a hand target) is followed along its curve toward
+  the curve's point nearest the goal, not toward the curve end nearer the goal: a curve
+  around most of a body has both ends on the same side of it. Case 2 with four runs
+  (``pss.learn(runs=4)``), seeds 1 and 4: the ball's curve at its start runs from 167° to
+  141° (seed 4: 174° to 151°) around it, the hand met it at 140°, at an end, and stalled
+  there for 600 steps, 0.66 from the target; now it goes over the ball (62 steps, no
+  contact). Cases 1–3 with one run and with four runs, seeds 0–9, every task: otherwise
+  the same successes, steps within one.
 - When the keep-step QP is infeasible (already inside a margin), the step retries with
   zero margins, then moves straight back out along the violated rows' gradients; each
   counts as a fallback.
@@ -963,8 +972,8 @@ class _Run:
         Where the nearest step keeping every row makes little progress toward the goal (a
         boundary lies across the straight way), the tip follows that boundary's curve
         z(s) at the current level (toward the subgoal on the boundary into the next mode;
-        elsewhere toward the curve end nearer the goal) until the straight step is free
-        again.
+        elsewhere toward the curve's point nearest the goal) until the straight step is
+        free again.
         """
         p = self.p
         deeper = self._deeper(next_mode, position, goal)
@@ -1001,9 +1010,7 @@ class _Run:
         s_now = float(curve.nearest_parameter(position))
         tangent = sign * np.asarray(curve.dz(min(s_now, curve.s_max)), dtype=float)
         norm = float(np.linalg.norm(tangent))
-        end = curve.s_max if sign > 0 else 0.0
-        if b.target == next_mode:  # the subgoal, in this curve's parameter
-            end = float(curve.nearest_parameter(goal))
+        end = float(curve.nearest_parameter(goal))  # the subgoal, or nearest the goal
         if norm == 0.0 or sign * (end - s_now) <= 0.0:
             self.follow, self.stalls = None, 0  # s† or the end of the curve is reached
             return step
@@ -1144,13 +1151,10 @@ class _Run:
         return self._routes["route"]
 
     def _direction(self, boundary, position, goal, next_mode) -> float:
-        """+1 or −1: the way along the boundary's curve toward the goal."""
+        """+1 or −1: the way along the boundary's curve toward its point nearest the goal."""
         curve = boundary.curve_for(self.y[list(boundary.effect_idx)])
         s_now = float(curve.nearest_parameter(position))
-        if boundary.target == next_mode:
-            return 1.0 if float(curve.nearest_parameter(goal)) >= s_now else -1.0
-        ends = curve.z(np.array([0.0, curve.s_max]))
-        return 1.0 if np.linalg.norm(ends[1] - goal) < np.linalg.norm(ends[0] - goal) else -1.0
+        return 1.0 if float(curve.nearest_parameter(goal)) >= s_now else -1.0
 
     def _keep(self, desired: np.ndarray, rows) -> tuple[np.ndarray, np.ndarray]:
         """keep_step with the fallbacks of the module notes; the step and active rows."""
