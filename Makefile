@@ -31,5 +31,6 @@ run: $(STAMP)
 	$(BIN)/pss-opt show all --out out/
 	$(BIN)/pss-opt reproduce all --out out/
 
+# Two workers, one test file each at a time (files share their learned schemas).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile

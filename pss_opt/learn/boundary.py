@@ -60,9 +60,10 @@ Decisions where the paper is silent:
   cannot express it (case 3 seed 4's tool → ball: CV 0.967 against 0.957, inside the
   margin, so it kept the kernel on x; held out 0.61 → 0.77 with the frame; seeds 0–3
   chose the frame anyway and are unchanged). Nor does the best rotating frame give way to
-  the kernel on x or the linear frame unless it classifies fewer by more than the paired
-  standard error: cross-validation on B_ij alone under-rates it, since only a chosen
-  rotating frame is fitted on the surface samples below (case 3 seed 6 learned from four
+  the linear frame unless it classifies fewer by more than the paired standard error (it
+  must still classify more than the kernel on x): cross-validation on B_ij alone
+  under-rates it, since only a chosen rotating frame is fitted on the surface samples
+  below (case 3 seed 6 learned from four
   runs: CV 0.885 against the linear frame's 0.892, one standard error 0.01; held out on
   the other seeds' one-run B_ij 0.80 with the linear frame, 0.92 with its own; every pair
   of seeds 0–9, four runs on one run: 0.934 → 0.946, worst pair 0.58 → 0.80; one run: no
@@ -1386,8 +1387,8 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
             chosen = entry
     if chosen is None:
         return np.zeros((dk, dl)), 1.0, scale, float("nan"), None
-    if turning is not None and chosen[4] is None and \
-            turning[3] >= chosen[3] - _paired_se(turning[6], chosen[6]):
+    if turning is not None and chosen[4] is None and turning[3] > default.mean() + 1e-12 \
+            and turning[3] >= chosen[3] - _paired_se(turning[6], chosen[6]):
         chosen = turning  # a posed cause's own frame, unless clearly worse (module notes)
     shift, weight, sigma, cv, rotation, candidate, _ = chosen
     if len(everything[0]) > n:  # σ_s from the data scale of all the events
