@@ -9,14 +9,17 @@ STAMP  := $(VENV)/.installed
 # One BLAS thread: on 2 cores, two OpenBLAS threads slow small factorisations several-fold.
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
-# The same floating-point code on every x86-64 machine: NumPy's AVX-512 loops and
-# OpenBLAS's AVX-512 kernels may round differently from the AVX2 ones, and case 3's
-# exploration turns a last-digit difference into another log. (Session 11 found case 3's
-# logs changed, 11,896 -> 11,900 steps on seed 0, on an AVX2 machine with packages all
-# released before the last run on another machine; these settings were not yet there.)
-# With them an AVX-512 machine runs the AVX2 code; on an AVX2 machine they change nothing.
+# The same floating-point code on every x86-64 machine: OpenBLAS picks its kernels by CPU
+# (Haswell for AVX2, SkylakeX for AVX-512), NumPy its loops, and case 3's exploration turns
+# a last-digit difference into another log. Measured on an AVX2 machine, case 3 seed 0:
+# 11,900 exploration steps with the Haswell kernels, 11,901 and another log with
+# OPENBLAS_CORETYPE=Sandybridge (NumPy without its AVX2 loops: unchanged). Session 11 found
+# 11,900 where the machine of session 10 gave 11,896, with the same package versions.
+# With these an AVX-512 machine runs the AVX2 code; on an AVX2 machine they change nothing.
+ifeq ($(shell uname -m),x86_64)
 export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 export OPENBLAS_CORETYPE ?= Haswell
+endif
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)

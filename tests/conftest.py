@@ -1,6 +1,7 @@
 """Test-wide settings."""
 
 import os
+import platform
 
 from hypothesis import settings
 
@@ -8,6 +9,9 @@ from hypothesis import settings
 # times slower (measured: 300×300 Cholesky 1.2 ms with one thread, 7 ms with two).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+if platform.machine() == "x86_64":  # the Makefile's AVX2 code, for a bare `pytest` too
+    os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_ICL AVX512_SPR")
+    os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 # Property tests draw the same examples on every run (a CI run cannot fail on a draw no
