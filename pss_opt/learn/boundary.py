@@ -63,12 +63,10 @@ Decisions where the paper is silent:
   the linear frame unless it classifies fewer by more than the paired standard error (it
   must still classify more than the kernel on x): cross-validation on B_ij alone
   under-rates it, since only a chosen rotating frame is fitted on the surface samples
-  below (case 3 seed 6 learned from four
-  runs: CV 0.885 against the linear frame's 0.892, one standard error 0.01; held out on
-  the other seeds' one-run B_ij 0.80 with the linear frame, 0.92 with its own; every pair
-  of seeds 0–9, four runs on one run: 0.934 → 0.946, worst pair 0.58 → 0.80; one run: no
-  seed of 0–9 changes).
-  D is then the translation u is
+  below (case 3 seed 6 learned from four runs: CV 0.885 against the linear frame's 0.892,
+  one standard error 0.01; held out on the other seeds' one-run B_ij 0.80 with the linear
+  frame, 0.92 with its own; every pair of seeds 0–9, four runs on one run: 0.934 → 0.946,
+  worst pair 0.58 → 0.80; one run: no seed of 0–9 changes). D is then the translation u is
   invariant to (D_p0 = D_q1 = 1), which carries samples and curves between levels as a
   linear frame does; :class:`ContactFrameSVM` gives F, ∂F/∂x (through ∂u/∂x), its CasADi
   expression and its slices for either kind. Measured on case 3 (full schedule,

@@ -1012,7 +1012,7 @@ class _Run:
         norm = float(np.linalg.norm(tangent))
         end = float(curve.nearest_parameter(goal))  # the subgoal, or nearest the goal
         if norm == 0.0 or sign * (end - s_now) <= 0.0:
-            self.follow, self.stalls = None, 0  # s† or the end of the curve is reached
+            self.follow, self.stalls = None, 0  # at s†, or at the point nearest the goal
             return step
         return self._keep(p.gamma * tangent / norm, rows)[0]
 

@@ -781,8 +781,9 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     for b in four_runs("case3").boundaries:
         # measured (the Makefile's AVX2 code): hand -> tool 0.976, 0.967, 0.978, 0.908;
         # every pair of seeds 0-9 (four runs on one run): hand -> tool 0.953, worst pair
-        # 0.868; tool -> ball 0.934, worst pair 0.582 (seed 6's F). First measured on
-        # another machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954 and 0.950.
+        # 0.868; tool -> ball 0.946, worst pair 0.801 (0.934 and 0.582 before seed 6 kept
+        # its rotating frame). First measured on another machine: 0.951, 0.967, 0.975,
+        # 0.931; all pairs 0.954 and 0.950.
         correct = [case3_held_out(b, s).mean() for s in (1, 2, 3, 4)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
         # measured: max 0.018 and 0.010 (seeds 0-9: hand -> tool within 0.02 on 9 of them,
