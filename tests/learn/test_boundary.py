@@ -736,13 +736,16 @@ def test_sustained_pushes_train_free_and_line_held_bodies(monkeypatch):
         assert calls == [] and not any(b.svm.uses_frame for b in paper), case
 
 
-# Measured, seed 0's boundaries on another seed's B_ij (full schedule): hand -> tool 0.889,
-# 0.893, 0.950, 0.871 on seeds 1-4 (0.860, 0.922, ... before the tool's grasp was replayed
-# and looked around in stage 3, learn/explore.py); tool -> ball 0.971, 0.976, 0.969, 0.918
-# (before: 0.923, 0.920; before its surface samples: 0.93, 0.67). Over train x test seeds
-# 0-4: hand -> tool mean 0.905, worst pair 0.858 (before 0.895, 0.839), tool -> ball 0.951,
-# 0.876 (before 0.905, 0.775); over seeds 0-9: 0.908, 0.645 and 0.936, 0.805. A classifier
-# that knows the L's shape: 0.97-0.99.
+# Measured with the Makefile's AVX2 code, seed 0's boundaries on seeds 1-4's B_ij (full
+# schedule): hand -> tool 0.885, 0.890, 0.974, 0.936; tool -> ball 0.974, 0.967, 0.942,
+# 0.952; every pair of seeds 0-9: 0.914, worst 0.686, and 0.911, worst 0.607. On the
+# machine first measured on: hand -> tool 0.889, 0.893, 0.950, 0.871 on seeds 1-4 (0.860,
+# 0.922, ... before the tool's grasp was replayed and looked around in stage 3,
+# learn/explore.py); tool -> ball 0.971, 0.976, 0.969, 0.918 (before: 0.923, 0.920; before
+# its surface samples: 0.93, 0.67). Over train x test seeds 0-4: hand -> tool mean 0.905,
+# worst pair 0.858 (before 0.895, 0.839), tool -> ball 0.951, 0.876 (before 0.905, 0.775);
+# over seeds 0-9: 0.908, 0.645 and 0.936, 0.805. A classifier that knows the L's shape:
+# 0.97-0.99.
 CASE3_HELD_OUT = {("hand.x", "hand.y"): 0.85, ("tool.angle", "tool.x", "tool.y"): 0.9}
 
 
@@ -755,8 +758,8 @@ def test_case3_boundaries_on_another_seeds_contacts():
         assert correct.mean() >= CASE3_HELD_OUT[cause], (cause, correct.mean())
 
 
-@pytest.mark.xfail(strict=True, reason="case 3 hand -> tool: 0.889 on seed 1's contacts "
-                   "(tool -> ball 0.971); faces of the L one run never touched (issue #4)")
+@pytest.mark.xfail(strict=True, reason="case 3 hand -> tool: 0.885 on seed 1's contacts "
+                   "(tool -> ball 0.974); faces of the L one run never touched (issue #4)")
 def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
     for b in case3_schema(0).boundaries:
         assert case3_held_out(b, 1).mean() >= MIN_ACCURACY
