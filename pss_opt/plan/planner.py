@@ -997,7 +997,7 @@ class _Run:
             blocking = [used[k] for k in rows.index[active] if len(used[k].curves)]
             if blocking:
                 b = blocking[0]
-                self.follow = (b, self._direction(b, position, goal, next_mode))
+                self.follow = (b, self._direction(b, position, goal))
         if self.follow is None:
             return step
         b, sign = self.follow
@@ -1150,7 +1150,7 @@ class _Run:
                 b, points, np.asarray(curve.fixed, float), y_l)}
         return self._routes["route"]
 
-    def _direction(self, boundary, position, goal, next_mode) -> float:
+    def _direction(self, boundary, position, goal) -> float:
         """+1 or −1: the way along the boundary's curve toward its point nearest the goal."""
         curve = boundary.curve_for(self.y[list(boundary.effect_idx)])
         s_now = float(curve.nearest_parameter(position))
