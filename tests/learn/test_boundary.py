@@ -20,6 +20,7 @@ from pss_opt.learn.boundary import (
 from pss_opt.learn.explore import Recorder
 from pss_opt.learn.explore import babble as explore_babble
 from pss_opt.learn.modes import find_modes
+from tests.helpers import tip_positions
 
 # Babbling steps per case: enough contacts for every boundary (case 3's tool -> ball is
 # the rarest, ~2 onsets per 1000 steps).
@@ -794,6 +795,65 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
         for curve in b.curves:
             d = l_distance(world, b, curve.nodes, curve.fixed)
             assert np.abs(d).max() < 0.02, np.round(d, 3)
+
+
+# Reachable regions (Eq. 3.35-3.43, ellipsoids) on the positions each of seeds 1-4 (one run
+# each) took an object to where it was its chain's tip (the bodies after it in ``quiet``
+# still): issue #4 asks >= 90 %. Here, not in test_learn.py, to share this file's cached
+# schemas. benchmarks/bench_regions.py gives every pair of seeds.
+REGION_BODIES = {"case1": (("box", ("ball",)), ("ball", ())), "case2": (("ball", ()),),
+                 "case3": (("tool", ("ball",)), ("ball", ()))}
+
+
+def regions_held_out(schema, case: str, body: str, quiet: tuple[str, ...]) -> np.ndarray:
+    """Per test seed 1-4, the fraction of its positions of ``body`` inside ``schema``'s
+    (seed 0's) regions."""
+    problem = pss.load_problem(case)
+    names = problem.make_world(seed=0).observation_names
+    group = next(g for g, idx in enumerate(schema.modes.groups)
+                 if names[idx[0]].startswith(body + "."))
+    wanted = [names[i] for i in schema.modes.groups[group]]
+    inside = []
+    for seed in (1, 2, 3, 4):
+        points = tip_positions(full_schema(case, seed).log,
+                               problem.make_world(seed=seed).observation_names, body, wanted,
+                               quiet)
+        assert len(points) > 50, (case, body, seed)
+        inside.append(np.mean(schema.reachable.contains(group, points, method="ellipsoid")))
+    return np.array(inside)
+
+
+@pytest.mark.parametrize("case", ["case1", "case3"])
+def test_regions_hold_other_seeds_positions(case):
+    """One run of the schedule: seed 0's regions hold >= 90 % of seeds 1-4's positions on
+    the mean, for every object. Measured: case 1 box 1.000, 0.997, 1.000, 0.794, ball
+    0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.942, 0.835,
+    0.986, 0.977 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.988, ball 0.789,
+    worst pairs 0.713, 0.681, 0.914, 0.191)."""
+    for body, quiet in REGION_BODIES[case]:
+        inside = regions_held_out(full_schema(case, 0), case, body, quiet)
+        assert inside.mean() >= 0.9 and inside.min() >= 0.75, (body, np.round(inside, 3))
+
+
+@pytest.mark.xfail(strict=True, reason="case 2's ball regions from one run hold 0.659, "
+                   "0.965, 0.980, 0.845 of seeds 1-4's ball positions (every pair of seeds "
+                   "0-9: 0.852, worst 0.589): each seed's 1,000 steps of pushes cover "
+                   "another part of the plane (issue #4)")
+def test_case2_regions_hold_other_seeds_positions_on_one_run():
+    (body, quiet), = REGION_BODIES["case2"]
+    assert regions_held_out(full_schema("case2", 0), "case2", body, quiet).mean() >= 0.9
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_regions_hold_other_seeds_positions_with_four_runs(case):
+    """Seed 0 learned from four runs: its regions hold >= 90 % of seeds 1-4's positions
+    (one run each) on the mean. Measured: case 1 box 1.000, 1.000, 1.000, 0.931, ball
+    0.869, 0.962, 0.942, 0.926; case 2 ball 0.912, 1.000, 1.000, 0.959; case 3 tool
+    1.000, 1.000, 1.000, 0.998, ball 1.000, 0.982, 1.000, 1.000 (every pair of seeds 0-9,
+    four runs on one run: case 2 ball 0.980, worst 0.829; case 3 ball 0.968, worst 0.654)."""
+    for body, quiet in REGION_BODIES[case]:
+        inside = regions_held_out(four_runs(case), case, body, quiet)
+        assert inside.mean() >= 0.9 and inside.min() >= 0.85, (body, np.round(inside, 3))
 
 
 @pytest.mark.parametrize("case", CASES)
