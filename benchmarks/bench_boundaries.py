@@ -74,6 +74,29 @@ def _learn(job: tuple[str, int, tuple[float, ...], int]):
     return schema, time.perf_counter() - start
 
 
+def _learn_seeds(case: str, seeds: int, workers: int, steps: tuple[float, ...], runs: int
+                 ) -> tuple[list, list]:
+    """((schema, learn time) of seeds 0 … seeds−1 from one run each: the held-out data,
+    the same from ``runs`` runs each: the schemas scored)."""
+    jobs = [(case, s, steps, r) for r in sorted({runs, 1}) for s in range(seeds)]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            done = list(pool.map(_learn, jobs))
+    else:
+        done = [_learn(job) for job in jobs]
+    return done[:seeds], done[-seeds:]
+
+
+def _arguments() -> tuple[int, tuple[str, ...], int, tuple[float, ...], int]:
+    """(seeds, cases, workers, steps, runs) from the command line (the module notes)."""
+    argv = sys.argv[1:]
+    return (int(argv[0]) if len(argv) > 0 else 5,
+            tuple(argv[1].split(",")) if len(argv) > 1 else ("case1", "case2", "case3"),
+            int(argv[2]) if len(argv) > 2 else 1,
+            tuple(map(float, argv[3].split(","))) if len(argv) > 3 else (1.0,),
+            int(argv[4]) if len(argv) > 4 else 1)
+
+
 def _named(schema, names: tuple[str, ...]) -> dict[tuple[str, ...], tuple]:
     """{sorted coordinate names: (boundary, its coordinate names)}."""
     out = {}
@@ -158,14 +181,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
     rows = []
     for case in cases:
         problem = _problem(case, steps)
-        jobs = [(case, s, steps, r) for r in sorted({runs, 1}) for s in range(seeds)]
-        if workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                done = list(pool.map(_learn, jobs))
-        else:
-            done = [_learn(job) for job in jobs]
-        held = done[:seeds]  # one run each: the held-out B_ij
-        learned = done[-seeds:]  # ``runs`` runs each: the schemas scored
+        held, learned = _learn_seeds(case, seeds, workers, steps, runs)
         names = [problem.make_world(seed=s).observation_names for s in range(seeds)]
         named = [_named(schema, names[s]) for s, (schema, _) in enumerate(learned)]
         tests = [_named(schema, names[s]) for s, (schema, _) in enumerate(held)]
@@ -213,12 +229,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
 
 
 def main() -> None:
-    seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
-    cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
-    workers = int(sys.argv[3]) if len(sys.argv) > 3 else 1
-    steps = tuple(map(float, sys.argv[4].split(","))) if len(sys.argv) > 4 else (1.0,)
-    runs = int(sys.argv[5]) if len(sys.argv) > 5 else 1
-    for row in run(seeds, cases, workers, steps, runs):
+    for row in run(*_arguments()):
         if "missing_on" in row:
             print(f"{row['case']} boundary in {row['boundary']}: not learned on seeds "
                   f"{row['missing_on']}, not scored")

@@ -28,11 +28,8 @@ object: its ellipsoids hold about what the convex hull of its own positions hold
 
 from __future__ import annotations
 
-import sys
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
-from bench_boundaries import _learn, _problem
+from bench_boundaries import _arguments, _learn_seeds, _problem
 
 
 def _tip_positions(schema, names, body: str) -> tuple[np.ndarray, list[str]]:
@@ -53,13 +50,8 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
     rows = []
     for case in cases:
         problem = _problem(case, steps)
-        jobs = [(case, s, steps, r) for r in sorted({runs, 1}) for s in range(seeds)]
-        if workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                done = [schema for schema, _ in pool.map(_learn, jobs)]
-        else:
-            done = [_learn(job)[0] for job in jobs]
-        held, learned = done[:seeds], done[-seeds:]
+        held, learned = ([schema for schema, _ in done]
+                         for done in _learn_seeds(case, seeds, workers, steps, runs))
         names = [problem.make_world(seed=s).observation_names for s in range(seeds)]
         for obj in problem.objects:
             tests = [_tip_positions(held[s], names[s], obj.name) for s in range(seeds)]
@@ -101,12 +93,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
 
 
 def main() -> None:
-    seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
-    cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
-    workers = int(sys.argv[3]) if len(sys.argv) > 3 else 1
-    steps = tuple(map(float, sys.argv[4].split(","))) if len(sys.argv) > 4 else (1.0,)
-    runs = int(sys.argv[5]) if len(sys.argv) > 5 else 1
-    for row in run(seeds, cases, workers, steps, runs):
+    for row in run(*_arguments()):
         print(f"{row['case']} {row['object']}  (held-out positions per seed "
               f"{row['held_out'].tolist()})")
         for method in ("ellipsoid", "raw"):
