@@ -43,8 +43,18 @@ Two stage kinds, both driven by the problem file's schedule:
     at the recorded contact, where following the hand path with G_{θ,hand} often grasps
     the tool elsewhere and misses the ball. Replays only repeat old contacts, while the
     small misses of following vary them, so an episode replays with probability 1 − (the
-    fraction of the last 10 followed episodes that reached the chain; 0.5 before any)
-    and follows otherwise. In a fraction ``discover`` (0.3) of the episodes it looks for
+    fraction of the last 10 followed episodes that reached the chain; 0.5 before any),
+    at most 0.9, and follows otherwise. Without the cap one followed episode that
+    missed made every later one a replay, and the hit rate could never recover: case 3
+    seed 2 followed once in its 70 stage-5 episodes, while the other seeds' pulls toward
+    the robot come mostly from followed episodes (seed 0: 17 of its 40 took the ball
+    below x = 1.6, 5 of its 28 replays, 4 of those going around a contact). The cap
+    changes only the seeds that reached that state (2, 8, 9 and 12 of seeds 0-19): over
+    every pair of seeds 0-9, tool -> ball held out 0.911 → 0.920 (worst pair 0.607 →
+    0.700), hand -> tool 0.914 → 0.913, ball regions 0.789 → 0.803 (seed 2's 0.81 →
+    0.96), tool -> ball nodes within 20 mm on 8 → 9 of 10 seeds (seed 2: 28 → 8 mm);
+    both case 3 tasks on seed 12 1 → 2 of 2 (seeds 2, 8 and 9 still reach neither
+    target). In a fraction ``discover`` (0.3) of the episodes it looks for
     a new contact instead: half replay to just before a recorded contact and go *around*
     it in joint space (sideways, past it, back across, so the hook meets the ball from
     another side and can pull it toward the robot), half replay a recorded grasp of the
@@ -82,6 +92,7 @@ from .motion_map import MotionMap, contact_frame
 
 _FAST = 0.06  # hand step (per control step) between the waypoints of a recorded path
 _MIN_SPREAD = 0.14  # with 3+ joints, G_{θ,hand}'s local fits spread this x σ1 every way
+_MAX_REPLAY = 0.9  # the chance to replay, at most: following is still tried after misses
 
 __all__ = ["Recorder", "babble", "explore", "Experience", "kinematics_map",
            "schedule_samples"]
@@ -372,7 +383,7 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
         replayable = [o for o, keep in zip(onsets, same, strict=True) if keep]
         replay = False
         if replayable:  # replay as often as following the hand path failed lately
-            p_replay = 1.0 - float(np.mean(hits[-10:])) if hits else 0.5
+            p_replay = min(1.0 - float(np.mean(hits[-10:])), _MAX_REPLAY) if hits else 0.5
             replay = bool(rng.random() < p_replay)
         if replay:
             onsets = replayable

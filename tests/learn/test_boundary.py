@@ -738,8 +738,9 @@ def test_sustained_pushes_train_free_and_line_held_bodies(monkeypatch):
 
 
 # Measured with the Makefile's AVX2 code, seed 0's boundaries on seeds 1-4's B_ij (full
-# schedule): hand -> tool 0.885, 0.890, 0.974, 0.936; tool -> ball 0.974, 0.967, 0.942,
-# 0.952; every pair of seeds 0-9: 0.914, worst 0.686, and 0.911, worst 0.607. On the
+# schedule): hand -> tool 0.885, 0.891, 0.974, 0.936; tool -> ball 0.974, 0.977, 0.942,
+# 0.952; every pair of seeds 0-9: 0.913, worst 0.711, and 0.920, worst 0.700 (0.914,
+# 0.686 and 0.911, 0.607 before replays were capped at 0.9, learn/explore.py). On the
 # machine first measured on: hand -> tool 0.889, 0.893, 0.950, 0.871 on seeds 1-4 (0.860,
 # 0.922, ... before the tool's grasp was replayed and looked around in stage 3,
 # learn/explore.py); tool -> ball 0.971, 0.976, 0.969, 0.918 (before: 0.923, 0.920; before
@@ -783,14 +784,16 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     curves' nodes lie within 0.02 of the L."""
     world = pss.load_problem("case3").make_world(seed=0)
     for b in four_runs("case3").boundaries:
-        # measured (the Makefile's AVX2 code): hand -> tool 0.976, 0.967, 0.978, 0.908;
-        # every pair of seeds 0-9 (four runs on one run): hand -> tool 0.953, worst pair
-        # 0.868; tool -> ball 0.946, worst pair 0.801 (0.934 and 0.582 before seed 6 kept
-        # its rotating frame). First measured on another machine: 0.951, 0.967, 0.975,
-        # 0.931; all pairs 0.954 and 0.950.
+        # measured (the Makefile's AVX2 code): hand -> tool 0.976, 0.964, 0.978, 0.904,
+        # tool -> ball 0.982, 0.964, 0.976, 0.955; every pair of seeds 0-9 (four runs on
+        # one run): hand -> tool 0.954, worst pair 0.868; tool -> ball 0.934, worst pair
+        # 0.579 (seed 6 chose the linear frame, CV 0.895 against its rotating frame's
+        # 0.884; 0.946 and 0.801 before replays were capped at 0.9, when seed 6 kept its
+        # rotating frame). First measured on another machine: 0.951, 0.967, 0.975, 0.931;
+        # all pairs 0.954 and 0.950.
         correct = [case3_held_out(b, s).mean() for s in (1, 2, 3, 4)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
-        # measured: max 0.018 and 0.010 (seeds 0-9: hand -> tool within 0.02 on 9 of them,
+        # measured: max 0.018 and 0.011 (seeds 0-9: hand -> tool within 0.02 on 8 of them,
         # tool -> ball on 7)
         for curve in b.curves:
             d = l_distance(world, b, curve.nodes, curve.fixed)
@@ -827,9 +830,9 @@ def regions_held_out(schema, case: str, body: str, quiet: tuple[str, ...]) -> np
 def test_regions_hold_other_seeds_positions(case):
     """One run of the schedule: seed 0's regions hold >= 90 % of seeds 1-4's positions on
     the mean, for every object. Measured: case 1 box 1.000, 0.997, 1.000, 0.794, ball
-    0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.942, 0.835,
-    0.986, 0.977 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.988, ball 0.789,
-    worst pairs 0.713, 0.681, 0.914, 0.191)."""
+    0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.942, 0.843,
+    0.986, 0.977 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.803,
+    worst pairs 0.713, 0.681, 0.914, 0.162)."""
     for body, quiet in REGION_BODIES[case]:
         inside = regions_held_out(full_schema(case, 0), case, body, quiet)
         assert inside.mean() >= 0.9 and inside.min() >= 0.75, (body, np.round(inside, 3))
@@ -849,8 +852,8 @@ def test_regions_hold_other_seeds_positions_with_four_runs(case):
     """Seed 0 learned from four runs: its regions hold >= 90 % of seeds 1-4's positions
     (one run each) on the mean. Measured: case 1 box 1.000, 1.000, 1.000, 0.931, ball
     0.869, 0.962, 0.942, 0.926; case 2 ball 0.912, 1.000, 1.000, 0.959; case 3 tool
-    1.000, 1.000, 1.000, 0.998, ball 1.000, 0.982, 1.000, 1.000 (every pair of seeds 0-9,
-    four runs on one run: case 2 ball 0.980, worst 0.829; case 3 ball 0.968, worst 0.654)."""
+    1.000, 1.000, 1.000, 0.998, ball 0.995, 0.994, 1.000, 1.000 (every pair of seeds 0-9,
+    four runs on one run: case 2 ball 0.980, worst 0.829; case 3 ball 0.965, worst 0.676)."""
     for body, quiet in REGION_BODIES[case]:
         inside = regions_held_out(four_runs(case), case, body, quiet)
         assert inside.mean() >= 0.9 and inside.min() >= 0.85, (body, np.round(inside, 3))
