@@ -382,9 +382,8 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
             if deep else np.zeros(len(onsets), dtype=bool)
         replayable = [o for o, keep in zip(onsets, same, strict=True) if keep]
         replay = False
-        if replayable:  # replay as often as following the hand path failed lately
-            p_replay = min(1.0 - float(np.mean(hits[-10:])), _MAX_REPLAY) if hits else 0.5
-            replay = bool(rng.random() < p_replay)
+        if replayable:
+            replay = bool(rng.random() < _replay_chance(hits))
         if replay:
             onsets = replayable
         # Onsets of episodes that started like this one (object starts vary) whose hand
@@ -437,6 +436,15 @@ def explore(rec: Recorder, *, steps: int, reset_interval: int,
             hits.append(any(experience.depth_now(a, b) >= len(chain)
                             for a, b in zip(episode[:-1], episode[1:])))
         done += used + 1  # the reset sample counts as one of the episode's steps
+
+
+def _replay_chance(hits: list[bool]) -> float:
+    """The chance to replay a recorded onset: as often as following the hand path failed
+    in the last 10 followed episodes (``hits``: whether each reached the chain), 0.5
+    before any, at most ``_MAX_REPLAY`` so that following is still tried (module notes)."""
+    if not hits:
+        return 0.5
+    return min(1.0 - float(np.mean(hits[-10:])), _MAX_REPLAY)
 
 
 def _same_start(experience, first: int, theta: np.ndarray, y: np.ndarray) -> bool:

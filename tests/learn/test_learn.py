@@ -135,6 +135,20 @@ def test_case3_stage_3_replays_and_looks_around_the_tools_grasps(learned):
     assert len(replayed) >= 3, (len(replayed), len(stage3))
 
 
+@pytest.mark.parametrize("hits,chance", [([], 0.5), ([True], 0.0), ([True, False], 0.5),
+                                         ([False], 0.9), ([False] * 10, 0.9),
+                                         ([False] * 5 + [True] * 10, 0.0),
+                                         ([True] * 9 + [False] * 2, 0.2)])
+def test_replays_never_stop_following(hits, chance):
+    """An onset is replayed as often as following the hand path failed in the last 10
+    followed episodes, at most 9 times in 10: with no cap one miss made every later episode
+    a replay, so no hit could ever be recorded again (case 3 seed 2 followed once in its 70
+    stage-5 episodes; 9 times with the cap)."""
+    from pss_opt.learn.explore import _replay_chance
+
+    assert _replay_chance(hits) == pytest.approx(chance)
+
+
 @pytest.mark.parametrize("terminal,progress,shown", [(True, True, True), (True, False, False),
                                                      (False, True, False)])
 def test_progress_bar_only_on_a_terminal_and_it_ends_full(monkeypatch, terminal, progress,
