@@ -20,10 +20,12 @@ e.g. ``bench_regions.py 10 case3 2``; ``steps`` and ``runs`` as in
 independent explorations and are scored on one-run test seeds).
 
 Measured (seeds 0–9, ellipsoids, mean over pairs and worst pair): one run, case 1 box
-0.966 / 0.713, ball 0.919 / 0.681; case 2 ball 0.852 / 0.589; case 3 tool 0.988 / 0.914,
-ball 0.789 / 0.191. Four runs: 0.990 / 0.872, 0.953 / 0.713; 0.980 / 0.829; 0.999 / 0.990,
-0.968 / 0.654. The misses are where the training seed's exploration never took the
-object: its ellipsoids hold about what the convex hull of its own positions holds.
+0.966 / 0.713, ball 0.919 / 0.681; case 2 ball 0.852 / 0.589; case 3 tool 0.989 / 0.914,
+ball 0.803 / 0.162. Four runs: 0.990 / 0.872, 0.953 / 0.713; 0.980 / 0.829; 1.000 / 0.996,
+0.965 / 0.676 (case 3 with replays capped at 0.9, learn/explore.py; before: one run
+0.988 / 0.914, 0.789 / 0.191, four runs 0.999 / 0.990, 0.968 / 0.654). The misses are
+where the training seed's exploration never took the object: its ellipsoids hold about
+what the convex hull of its own positions holds.
 """
 
 from __future__ import annotations
@@ -32,16 +34,21 @@ import numpy as np
 from bench_boundaries import _arguments, _learn_seeds, _problem
 
 
+def _group(schema, names, body: str) -> tuple[int, list[str]]:
+    """(the learned group holding ``body``, its coordinate names in the group's order)."""
+    group = next(g for g, idx in enumerate(schema.modes.groups)
+                 if names[idx[0]].startswith(body + "."))
+    return group, [names[i] for i in schema.modes.groups[group]]
+
+
 def _tip_positions(schema, names, body: str) -> tuple[np.ndarray, list[str]]:
     """(positions, coordinate names) of ``body`` in the samples where it is its mode's
     chain's tip."""
-    group = next(g for g, idx in enumerate(schema.modes.groups)
-                 if names[idx[0]].startswith(body + "."))
+    group, columns = _group(schema, names, body)
     tip = [m for m, chain in enumerate(schema.modes.modes) if len(chain) > 1
            and chain[-1] == group]
-    columns = list(schema.modes.groups[group])
     rows = np.isin(schema.modes.mode_of, tip)
-    return schema.log.y[rows][:, columns], [names[i] for i in columns]
+    return schema.log.y[rows][:, list(schema.modes.groups[group])], columns
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
@@ -58,9 +65,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
             inside = {m: np.full((seeds, seeds), np.nan) for m in ("ellipsoid", "raw")}
             for train in range(seeds):
                 schema = learned[train]
-                _, columns = _tip_positions(schema, names[train], obj.name)
-                group = next(g for g, idx in enumerate(schema.modes.groups)
-                             if names[train][idx[0]] == columns[0])
+                group, columns = _group(schema, names[train], obj.name)
                 for test in range(seeds):
                     points, test_columns = tests[test]
                     if test == train or len(points) == 0:

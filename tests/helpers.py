@@ -65,3 +65,9 @@ def tip_positions(log, names, body, columns, quiet=()):
     for other in quiet:
         tip &= ~moved(other)
     return log.y[tip][:, [list(names).index(c) for c in columns]]
+
+
+def group_of(world, modes, body: str) -> int:
+    """The learned group holding ``body``'s coordinates (by ground-truth names)."""
+    names = world.observation_names
+    return next(g for g, idx in enumerate(modes.groups) if names[idx[0]].startswith(body + "."))

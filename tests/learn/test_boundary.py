@@ -20,7 +20,7 @@ from pss_opt.learn.boundary import (
 from pss_opt.learn.explore import Recorder
 from pss_opt.learn.explore import babble as explore_babble
 from pss_opt.learn.modes import find_modes
-from tests.helpers import tip_positions
+from tests.helpers import group_of, tip_positions
 
 # Babbling steps per case: enough contacts for every boundary (case 3's tool -> ball is
 # the rarest, ~2 onsets per 1000 steps).
@@ -812,10 +812,9 @@ def regions_held_out(schema, case: str, body: str, quiet: tuple[str, ...]) -> np
     """Per test seed 1-4, the fraction of its positions of ``body`` inside ``schema``'s
     (seed 0's) regions."""
     problem = pss.load_problem(case)
-    names = problem.make_world(seed=0).observation_names
-    group = next(g for g, idx in enumerate(schema.modes.groups)
-                 if names[idx[0]].startswith(body + "."))
-    wanted = [names[i] for i in schema.modes.groups[group]]
+    world = problem.make_world(seed=0)
+    group = group_of(world, schema.modes, body)
+    wanted = [world.observation_names[i] for i in schema.modes.groups[group]]
     inside = []
     for seed in (1, 2, 3, 4):
         points = tip_positions(full_schema(case, seed).log,

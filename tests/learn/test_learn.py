@@ -8,7 +8,7 @@ import pytest
 import pss_opt as pss
 from pss_opt.learn import fit_schema
 from pss_opt.learn.log import ExplorationLog
-from tests.helpers import tip_positions
+from tests.helpers import group_of, tip_positions
 
 TRUE_CHAINS = {"case1": {("hand",), ("hand", "box"), ("hand", "box", "ball")},
                "case2": {("hand",), ("hand", "ball")},
@@ -240,8 +240,7 @@ def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
     schema, world = learned("case3", 0)
     other, other_world = learned("case3", 3)
     names = world.observation_names
-    group = next(g for g, idx in enumerate(schema.modes.groups)
-                 if names[idx[0]].startswith(body + "."))
+    group = group_of(world, schema.modes, body)
     columns = [names[i] for i in schema.modes.groups[group]]
     points = tip_positions(other.log, other_world.observation_names, body, columns, quiet)
     inside = schema.reachable.contains(group, points, method="ellipsoid")

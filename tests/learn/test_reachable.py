@@ -24,7 +24,7 @@ from pss_opt.learn.log import ExplorationLog
 from pss_opt.learn.modes import ModeStructure, Transition, find_modes
 from pss_opt.learn.reachable import RegionKind, _thin, fit_reachable
 from pss_opt.opt.ellipsoid import Ellipsoid, PaperParams
-from tests.helpers import ik2, tip_positions
+from tests.helpers import group_of, ik2, tip_positions
 
 
 @dataclass(frozen=True, eq=False)
@@ -479,11 +479,6 @@ def held_out(case: str, body: str, seed: int = 1):
     cols = [n for n in names if n.startswith(body + ".")]
     quiet = ("ball",) if case == "case1" and body == "box" else ()
     return cols, tip_positions(log, names, body, cols, quiet)
-
-
-def group_of(world, modes, body):
-    names = world.observation_names
-    return next(g for g, idx in enumerate(modes.groups) if names[idx[0]].startswith(body + "."))
 
 
 def held_out_in_group_order(world, modes, group, cols, points):
