@@ -87,8 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     learn = sub.add_parser("learn", help="explore a problem's world and save the learned schema")
     learn.add_argument("problem", help="a problem name in problems/ or a TOML path")
     learn.add_argument("--seed", type=int, default=0)
-    learn.add_argument("--runs", type=int, default=1,
-                       help="independent explorations learned together (default: 1)")
+    learn.add_argument("--runs", type=int, default=None,
+                       help="independent explorations learned together (default: the "
+                            "problem file's schedule.runs)")
     learn.add_argument("--out", help="schema file to write (default: <name>.schema)")
     learn.add_argument("--quiet", action="store_true", help="no progress bar")
     learn.set_defaults(func=_learn)
@@ -98,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("problem", help="a problem name in problems/ or a TOML path")
     check.add_argument("--schema", help="a saved schema (default: learn one now)")
     check.add_argument("--seed", type=int, default=0)
-    check.add_argument("--runs", type=int, default=1,
+    check.add_argument("--runs", type=int, default=None,
                        help="without --schema: independent explorations learned together")
     check.add_argument("-n", type=int, default=1000, help="random configurations to test")
     check.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -108,8 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
                                            "<out>/<case>/report.json and figures")
     rep.add_argument("problem", help="case1, case2, case3, a TOML path, or 'all'")
     rep.add_argument("--seed", type=int, default=0)
-    rep.add_argument("--runs", type=int, default=1,
-                     help="independent explorations learned together (default: 1, the paper)")
+    rep.add_argument("--runs", type=int, default=None,
+                     help="independent explorations learned together (default: the problem "
+                          "file's schedule.runs; 1 explores as much as the paper)")
     rep.add_argument("--out", default="out", help="output folder (default: out)")
     rep.set_defaults(func=_reproduce)
     return parser

@@ -133,6 +133,7 @@ class Problem:
     schedule: tuple[Stage, ...]
     tasks: tuple[Task, ...]
     source: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    runs: int = 1  # independent runs of the whole schedule, learned together
 
     def coordinates(self, obj: ObjectSpec) -> tuple[str, ...]:
         """Observed coordinates of ``obj``: x on a floor line, x and y for a free circle,
@@ -160,6 +161,7 @@ class Problem:
 
     @property
     def exploration_steps(self) -> int:
+        """Steps of one run of the schedule."""
         return sum(stage.steps for stage in self.schedule)
 
     def make_world(self, *, seed: int = 0):
@@ -304,11 +306,13 @@ class _Reader:
                 self.fail(f"objects[{i}].name", f"a unique name other than 'hand'; got {n!r}")
         if floor is not None and any(o.sticky for o in objects):
             self.fail("floor", "no floor line with sticky objects (a stuck tool leaves the floor)")
-        schedule = self.schedule(self.table(data, "schedule", allowed=("reset_interval", "stages")))
+        raw_schedule = self.table(data, "schedule", allowed=("reset_interval", "runs", "stages"))
+        schedule = self.schedule(raw_schedule)
+        runs = self.integer(raw_schedule, "schedule.runs", default=1, minimum=1)
         problem = Problem(name=name, path=self.path,
                           description=self.string(data, "description", default=name),
                           plane=plane, floor=floor, arm=arm, hand=hand, objects=objects,
-                          noise=noise, schedule=schedule, tasks=(), source=data)
+                          noise=noise, schedule=schedule, tasks=(), source=data, runs=runs)
         tasks = self.tasks(data.get("tasks", []), problem)
         problem = Problem(**{**problem.__dict__, "tasks": tasks})
         self.check_geometry(problem)

@@ -27,7 +27,7 @@ __all__ = ["reproduce", "PLANNER_OPTIONS"]
 PLANNER_OPTIONS: Mapping[str, Any] = {"extrapolate": 0.1}
 
 
-def reproduce(problem: str | Problem, *, seed: int = 0, runs: int = 1,
+def reproduce(problem: str | Problem, *, seed: int = 0, runs: int | None = None,
               out_dir: str | Path = "out", planner_options: Mapping[str, Any] | None = None,
               max_steps: int = 600, figures: bool = True) -> dict:
     """Learn ``problem`` with ``seed``, run its tasks and write the report.
@@ -36,8 +36,8 @@ def reproduce(problem: str | Problem, *, seed: int = 0, runs: int = 1,
     ----------
     problem : a problem name (``pss_opt.problem_names()``) or a loaded :class:`Problem`.
     seed : seeds the world and the exploration.
-    runs : independent explorations learned together (:func:`pss_opt.learn`); the paper
-        explores once.
+    runs : independent explorations learned together (:func:`pss_opt.learn`); default the
+        problem file's ``schedule.runs``; 1 explores as much as the paper.
     out_dir : the report goes to ``out_dir/<problem name>/report.json``.
     planner_options : keyword options of :class:`~pss_opt.plan.Planner`; default
         :data:`PLANNER_OPTIONS`.
@@ -79,7 +79,7 @@ def reproduce(problem: str | Problem, *, seed: int = 0, runs: int = 1,
     report = {
         "problem": problem.name,
         "seed": int(seed),
-        "runs": int(runs),
+        "runs": int(schema.info["runs"]),
         "exploration_steps": int(schema.exploration_steps),
         "groups": [list(map(int, g)) for g in schema.modes.groups],
         "modes": [list(map(int, m)) for m in schema.modes.modes],

@@ -3,6 +3,7 @@
 import os
 import platform
 
+import pytest
 from hypothesis import settings
 
 # Two OpenBLAS threads on this 2-core machine make small dense factorisations several
@@ -19,3 +20,13 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 settings.register_profile("deterministic", derandomize=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _shared_schemas(tmp_path_factory):
+    """The folder where ``tests.helpers.learned`` keeps the schemas this session learned:
+    one for all xdist workers (their temporary folders' parent)."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    os.environ["PSS_TEST_SCHEMAS"] = str(base / "schemas")

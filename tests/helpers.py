@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import fcntl
+import functools
+import os
+import warnings
+from pathlib import Path
+
 import numpy as np
 
 
@@ -71,3 +77,30 @@ def group_of(world, modes, body: str) -> int:
     """The learned group holding ``body``'s coordinates (by ground-truth names)."""
     names = world.observation_names
     return next(g for g, idx in enumerate(modes.groups) if names[idx[0]].startswith(body + "."))
+
+
+def learned_schema(case: str, seed: int = 0, runs: int | None = None):
+    """``pss.learn(load_problem(case), seed=seed, runs=runs)`` (warnings off), learned once
+    per test session: test files and xdist workers share it through a schema file in
+    ``PSS_TEST_SCHEMAS`` (conftest.py), which learning's determinism and the exact save /
+    load round trip make the same schema."""
+    return _learned(case, seed, runs)
+
+
+@functools.cache
+def _learned(case: str, seed: int, runs: int | None):
+    import pss_opt as pss
+
+    folder = Path(os.environ["PSS_TEST_SCHEMAS"])
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{case}-seed{seed}-runs{runs}.schema"
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one worker learns, the other waits and loads
+        if path.exists():
+            return pss.BodySchema.load(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            schema = pss.learn(pss.load_problem(case), seed=seed, runs=runs, progress=False)
+        partial = schema.save(folder / f"{path.stem}.partial")
+        os.replace(partial, path)
+        return schema

@@ -25,7 +25,7 @@ def problem():
 def schema(problem):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return pss.learn(problem, seed=0, progress=False)
+        return pss.learn(problem, seed=0, runs=1, progress=False)
 
 
 def test_last_point_of_the_learning_curve_is_the_validation_report(schema, problem):

@@ -81,6 +81,8 @@ def test_paper_settings(sources):
     assert [s.steps for s in c2.schedule] == [3000, 1000]
     assert [s.steps for s in c3.schedule] == [3000, 3000, 6000]
     assert c2.schedule[1].reset_interval == 50
+    # the paper runs its stages once; the problem files ask for four runs (issue #4)
+    assert (c1.runs, c2.runs, c3.runs) == (4, 4, 4)
     targets = {t.name: dict(t.target) for p in (c1, c2, c3) for t in p.tasks}
     assert targets["push-ball-with-box"] == {"ball.x": 1.9}
     assert targets["push-ball"] == {"ball.x": 0.86, "ball.y": 0.04}
@@ -114,6 +116,8 @@ BAD = [
     (lambda d: d["schedule"]["stages"][0].update(kind="dance"), "schedule.stages[0].kind",
      "one of"),
     (lambda d: d["schedule"]["stages"][0].update(steps=0), "schedule.stages[0].steps", "≥ 1"),
+    (lambda d: d["schedule"].update(runs=0), "schedule.runs", "≥ 1"),
+    (lambda d: d["schedule"].update(runs=2.5), "schedule.runs", "an integer"),
     (lambda d: d["tasks"][0]["target"].update({"moon.x": 1.0}), "tasks[0].target.moon.x",
      "observation name"),
     (lambda d: d["tasks"][1]["target"].pop("ball.y"), "tasks[1].target", "every coordinate"),

@@ -159,7 +159,7 @@ def test_a_three_link_arm_widens_its_thin_local_fits(tmp_path):
     problem = pss.load_problem(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        schema = pss.learn(problem, seed=0, progress=False)
+        schema = pss.learn(problem, seed=0, runs=1, progress=False)
     assert schema.kinematics.min_spread == pytest.approx(0.14)
     report = validate.kinematics(schema, problem)
     plain = MotionMap(method="local-linear", sigma1=schema.kinematics.sigma1_).fit(

@@ -13,7 +13,7 @@ def case2():
     problem = pss.load_problem("case2")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return pss.learn(problem, seed=0, progress=False), problem.make_world(seed=0)
+        return pss.learn(problem, seed=0, runs=1, progress=False), problem.make_world(seed=0)
 
 
 def test_schema_figures_are_written(case2, tmp_path):

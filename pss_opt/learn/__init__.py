@@ -35,8 +35,8 @@ class _CallableModule(types.ModuleType):
     contract ``pss.learn(problem, seed=0)``, with ``runs=``) without hiding the
     subpackage's modules."""
 
-    def __call__(self, problem, *, seed: int = 0, runs: int = 1, progress: bool = True
-                 ) -> BodySchema:
+    def __call__(self, problem, *, seed: int = 0, runs: int | None = None,
+                 progress: bool = True) -> BodySchema:
         return learn(problem, seed=seed, runs=runs, progress=progress)
 
 

@@ -422,6 +422,7 @@ _BLOCKED_ACROSS = 0.1
 # an onset's contact, one per grid cell of this x it (see the module notes)
 _EFFECT_OFFSET, _EFFECT_DEPTH, _EFFECT_TUBE = 0.005, (0.05, 0.1), 0.03
 _EFFECT_NEAR, _EFFECT_CELL = 0.4, 0.02
+_GIVE_WAY = 1.0  # the best rotating frame gives way to the linear frame if this many SE worse
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
@@ -1386,7 +1387,7 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
     if chosen is None:
         return np.zeros((dk, dl)), 1.0, scale, float("nan"), None
     if turning is not None and chosen[4] is None and turning[3] > default.mean() + 1e-12 \
-            and turning[3] >= chosen[3] - _paired_se(turning[6], chosen[6]):
+            and turning[3] >= chosen[3] - _GIVE_WAY * _paired_se(turning[6], chosen[6]):
         chosen = turning  # a posed cause's own frame, unless clearly worse (module notes)
     shift, weight, sigma, cv, rotation, candidate, _ = chosen
     if len(everything[0]) > n:  # σ_s from the data scale of all the events

@@ -17,25 +17,29 @@ from .schema import BodySchema, GroupMap
 __all__ = ["learn", "fit_schema"]
 
 
-def learn(problem, *, seed: int = 0, runs: int = 1, progress: bool = True) -> BodySchema:
+def learn(problem, *, seed: int = 0, runs: int | None = None, progress: bool = True
+          ) -> BodySchema:
     """Explore ``problem``'s world with its schedule and learn a :class:`BodySchema`.
 
     Parameters
     ----------
-    problem : a loaded problem (``pss_opt.load_problem``); only its ``schedule`` and
-        ``make_world`` are used.
+    problem : a loaded problem (``pss_opt.load_problem``); only its ``schedule``, its
+        ``runs`` and ``make_world`` are used.
     seed : seeds the world (observation permutation, start poses, noise) and exploration.
     runs : independent explorations of the one world, each the whole schedule from its
         first stage and aiming only from its own samples (the world's start poses and
         noise draw on, so runs differ there too); the schema is fitted on all of them.
-        What one run touches depends on its own babbling, whose contacts its later stages
-        replay, so several runs see more of every body than one run with a schedule as
-        many times as long. Measured on case 3, each seed's boundaries on the other
-        seeds' one-run B_ij (seeds 0-9): hand -> tool 0.908 with one run, 0.954 with 4
-        runs (0.927 for one run at 4 x the steps, seeds 0-4); tool -> ball 0.936, 0.950
-        (0.938); both tasks reached on 16 and 20 of the 20 seed-tasks.
+        Default: the problem file's ``schedule.runs`` (4 for the paper's three settings;
+        1 is the paper's own step count). What one run touches depends on its own
+        babbling, whose contacts its later stages replay, so several runs see more of
+        every body than one run with a schedule as many times as long. Measured on case
+        3, each seed's boundaries on the other seeds' one-run B_ij (seeds 0-9): hand ->
+        tool 0.913 with one run, 0.954 with 4 runs; tool -> ball 0.920, 0.934; ball
+        regions 0.803, 0.965 of the other seeds' ball positions; both tasks reached on
+        12 and 18 of the 20 seed-tasks.
     progress : show a progress bar over exploration steps (only on a terminal).
     """
+    runs = problem.runs if runs is None else runs
     if isinstance(runs, bool) or not isinstance(runs, int | np.integer) or runs < 1:
         raise InvalidInputError(f"runs must be an integer >= 1 (independent explorations "
                                 f"of the schedule), got {runs!r}")

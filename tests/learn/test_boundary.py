@@ -20,7 +20,7 @@ from pss_opt.learn.boundary import (
 from pss_opt.learn.explore import Recorder
 from pss_opt.learn.explore import babble as explore_babble
 from pss_opt.learn.modes import find_modes
-from tests.helpers import group_of, tip_positions
+from tests.helpers import group_of, learned_schema, tip_positions
 
 # Babbling steps per case: enough contacts for every boundary (case 3's tool -> ball is
 # the rarest, ~2 onsets per 1000 steps).
@@ -198,7 +198,7 @@ def test_case1_curve_nodes_within_the_issue_target():
 def case1_schema(seed: int):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return pss.learn(pss.load_problem("case1"), seed=seed, progress=False)
+        return pss.learn(pss.load_problem("case1"), seed=seed, runs=1, progress=False)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -391,20 +391,23 @@ def test_model_selection_and_the_papers_kernel():
 
 
 def full_schema(case: str, seed: int = 0, babbling: int = 1):
-    """``pss.learn`` with the problem file's schedule (what a user gets), its babbling
-    stages ``babbling`` times as long."""
+    """``pss.learn`` with one run of the problem file's stages (the paper's schedule; the
+    files ask for four runs, :func:`four_runs`), its babbling stages ``babbling`` times as
+    long."""
     return _full_schema(case, seed, babbling)
 
 
 @functools.cache
 def _full_schema(case: str, seed: int, babbling: int):
+    if babbling == 1:
+        return learned_schema(case, seed, runs=1)
     problem = pss.load_problem(case)
     problem = replace(problem, schedule=tuple(
         replace(stage, steps=stage.steps * babbling) if stage.kind == "babble" else stage
         for stage in problem.schedule))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return pss.learn(problem, seed=seed, progress=False)
+        return pss.learn(problem, seed=seed, runs=1, progress=False)
 
 
 def case3_schema(seed: int = 0):
@@ -767,12 +770,11 @@ def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
         assert case3_held_out(b, 1).mean() >= MIN_ACCURACY
 
 
-@functools.cache
 def four_runs(case: str):
-    """Seed 0 learned from four independent explorations of the paper's schedule."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return pss.learn(pss.load_problem(case), seed=0, runs=4, progress=False)
+    """Seed 0 learned with the problem file's schedule, what a user gets: four independent
+    runs of the paper's stages (``schedule.runs = 4``)."""
+    assert pss.load_problem(case).runs == 4
+    return learned_schema(case, 0)
 
 
 def test_case3_boundaries_reach_the_target_with_four_runs():

@@ -8,7 +8,7 @@ import pytest
 import pss_opt as pss
 from pss_opt.learn import fit_schema
 from pss_opt.learn.log import ExplorationLog
-from tests.helpers import group_of, tip_positions
+from tests.helpers import group_of, learned_schema, tip_positions
 
 TRUE_CHAINS = {"case1": {("hand",), ("hand", "box"), ("hand", "box", "ball")},
                "case2": {("hand",), ("hand", "ball")},
@@ -26,15 +26,17 @@ def named_chains(schema, world):
 
 
 @pytest.fixture(scope="module")
-def learned():
+def one_run():
+    """(schema, world) of one run of the paper's schedule, with observation noise σ."""
     cache = {}
 
     def get(case, seed, noise=0.0):
         key = (case, seed, noise)
         if key not in cache:
             problem = replace(pss.load_problem(case), noise=noise)
-            cache[key] = (pss.learn(problem, seed=seed, progress=False),
-                          problem.make_world(seed=seed))
+            schema = learned_schema(case, seed, runs=1) if noise == 0.0 else \
+                pss.learn(problem, seed=seed, runs=1, progress=False)
+            cache[key] = schema, problem.make_world(seed=seed)
         return cache[key]
 
     return get
@@ -42,8 +44,8 @@ def learned():
 
 @pytest.mark.parametrize("case,seed", [("case1", 0), ("case1", 1), ("case2", 0), ("case2", 2),
                                        ("case3", 0), ("case3", 3)])
-def test_groups_and_mode_chains_are_the_worlds(learned, case, seed):
-    schema, world = learned(case, seed)
+def test_groups_and_mode_chains_are_the_worlds(one_run, case, seed):
+    schema, world = one_run(case, seed)
     assert sorted(schema.modes.groups) == sorted(world.true_groups())
     assert schema.hand_indices == world.true_groups()[0]
     assert named_chains(schema, world) == TRUE_CHAINS[case]
@@ -53,14 +55,14 @@ def test_groups_and_mode_chains_are_the_worlds(learned, case, seed):
 
 
 @pytest.mark.parametrize("case", ["case1", "case2", "case3"])
-def test_groups_and_modes_survive_observation_noise(learned, case):
-    schema, world = learned(case, 0, 1e-3)
+def test_groups_and_modes_survive_observation_noise(one_run, case):
+    schema, world = one_run(case, 0, 1e-3)
     assert sorted(schema.modes.groups) == sorted(world.true_groups())
     assert named_chains(schema, world) == TRUE_CHAINS[case]
 
 
-def test_exploration_follows_the_schedule(learned):
-    schema, _ = learned("case1", 0)
+def test_exploration_follows_the_schedule(one_run):
+    schema, _ = one_run("case1", 0)
     problem = pss.load_problem("case1")
     log = schema.log
     per_stage = [int(np.count_nonzero(log.stage == k)) for k in range(len(problem.schedule))]
@@ -77,13 +79,13 @@ def test_exploration_follows_the_schedule(learned):
     assert np.count_nonzero(depth[log.stage == 2] == 3) > 10
 
 
-def test_same_seed_same_schema_and_different_seed_differs(learned):
-    a, _ = learned("case2", 0)
-    b = pss.learn(pss.load_problem("case2"), seed=0, progress=False)
+def test_same_seed_same_schema_and_different_seed_differs(one_run):
+    a, _ = one_run("case2", 0)
+    b = pss.learn(pss.load_problem("case2"), seed=0, runs=1, progress=False)
     np.testing.assert_array_equal(a.log.y, b.log.y)
     np.testing.assert_array_equal(a.log.theta, b.log.theta)
     assert a.modes.groups == b.modes.groups and a.modes.modes == b.modes.modes
-    c, _ = learned("case2", 2)
+    c, _ = one_run("case2", 2)
     assert not np.array_equal(a.log.y[:100], c.log.y[:100])
 
 
@@ -94,7 +96,7 @@ def test_runs_explore_independently_and_are_learned_together(monkeypatch):
 
     problem = pss.load_problem("case2")
     problem = replace(problem, schedule=tuple(replace(s, steps=600) for s in problem.schedule))
-    one = pss.learn(problem, seed=1, progress=False)
+    one = pss.learn(problem, seed=1, runs=1, progress=False)
     seen, real = [], Experience.from_log.__func__
 
     def spy(cls, log):
@@ -120,11 +122,24 @@ def test_runs_explore_independently_and_are_learned_together(monkeypatch):
     np.testing.assert_array_equal(again.log.y, two.log.y)
 
 
-def test_case3_stage_3_replays_and_looks_around_the_tools_grasps(learned):
+def test_runs_default_to_the_problem_files():
+    """``pss.learn`` without ``runs`` runs the schedule as often as ``schedule.runs`` says."""
+    problem = pss.load_problem("case2")
+    short = replace(problem, schedule=tuple(replace(s, steps=300) for s in problem.schedule))
+    assert problem.runs == 4
+    default = pss.learn(replace(short, runs=3), seed=2, progress=False)
+    explicit = pss.learn(short, seed=2, runs=3, progress=False)
+    assert default.info["runs"] == 3 and default.log.starts.sum() == explicit.log.starts.sum()
+    np.testing.assert_array_equal(default.log.y, explicit.log.y)
+    one = pss.learn(replace(short, runs=1), seed=2, progress=False)
+    assert one.info["runs"] == 1 and 2.9 < len(default.log) / len(one.log) < 3.1
+
+
+def test_case3_stage_3_replays_and_looks_around_the_tools_grasps(one_run):
     """Stage 3 (hand -> tool, a chain through a body with a pose) starts episodes with
     the exact joint steps of an earlier episode: replays of a recorded grasp, or the way to
     just before one, to go around it (learn/explore.py)."""
-    schema, _ = learned("case3", 0)
+    schema, _ = one_run("case3", 0)
     log = schema.log
     firsts = np.flatnonzero(log.starts)
     opening = {k: log.action[k + 1:k + 6].tobytes() for k in firsts}  # first 5 steps
@@ -187,10 +202,10 @@ def test_runs_must_be_a_positive_integer(runs):
         pss.learn(pss.load_problem("case2"), runs=runs, progress=False)
 
 
-def test_permuting_the_observations_permutes_the_structure(learned):
+def test_permuting_the_observations_permutes_the_structure(one_run):
     """The learner reads arrays only: the same exploration with y's columns permuted gives
     the same modes, with group indices mapped through the permutation."""
-    schema, _ = learned("case1", 0)
+    schema, _ = one_run("case1", 0)
     log = schema.log
     perm = np.random.default_rng(5).permutation(log.y.shape[1])
     permuted = ExplorationLog(log.theta, log.action, log.y[:, perm], log.starts, log.stage)
@@ -202,15 +217,15 @@ def test_permuting_the_observations_permutes_the_structure(learned):
     assert len(other.modes.transitions) == len(schema.modes.transitions)
 
 
-def test_motion_maps_exist_for_every_contact_of_every_chain(learned):
-    schema, _ = learned("case1", 0)
+def test_motion_maps_exist_for_every_contact_of_every_chain(one_run):
+    schema, _ = one_run("case1", 0)
     pairs = {(g.cause, g.effect) for g in schema.motion_maps}
     expected = {(c[n], c[n + 1]) for c in schema.modes.modes for n in range(len(c) - 1)}
     assert pairs == expected
 
 
-def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
-    schema, world = learned("case2", 0)
+def test_learned_inverse_kinematics_moves_the_hand_as_asked(one_run):
+    schema, world = one_run("case2", 0)
     rng = np.random.default_rng(0)
     arm = world.arm
     cosines = []
@@ -236,9 +251,9 @@ def test_learned_inverse_kinematics_moves_the_hand_as_asked(learned):
 # the L, 0.74 before exploration replayed its onsets and looked for new contacts around
 # them, learn/explore.py).
 @pytest.mark.parametrize("body,quiet,rate", [("tool", ("ball",), 0.9), ("ball", (), 0.9)])
-def test_case3_regions_contain_held_out_positions(learned, body, quiet, rate):
-    schema, world = learned("case3", 0)
-    other, other_world = learned("case3", 3)
+def test_case3_regions_contain_held_out_positions(one_run, body, quiet, rate):
+    schema, world = one_run("case3", 0)
+    other, other_world = one_run("case3", 3)
     names = world.observation_names
     group = group_of(world, schema.modes, body)
     columns = [names[i] for i in schema.modes.groups[group]]

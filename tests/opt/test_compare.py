@@ -26,7 +26,7 @@ EXACT_SVM = ("clarabel", "cvxpy", "casadi", "lsvm")
 def schema():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a boundary with too few events for a level
-        return pss.learn(pss.load_problem("case1"), seed=0, progress=False)
+        return pss.learn(pss.load_problem("case1"), seed=0, runs=1, progress=False)
 
 
 # --- the table ------------------------------------------------------------------------------
@@ -319,7 +319,7 @@ def test_keep_step_instances_met_while_executing_a_task():
     problem = pss.load_problem("case2")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        schema = pss.learn(problem, seed=0, progress=False)
+        schema = pss.learn(problem, seed=0, runs=1, progress=False)
     task = next(t for t in problem.tasks if t.name == "reach-avoiding")
     result = pss.Planner(schema).execute(problem.make_world(seed=0), dict(task.target),
                                          theta0=task.theta0, tolerance=task.tolerance)

@@ -68,7 +68,7 @@ def _learned(tmp_path, text: str, seed: int):
     problem = pss.load_problem(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return problem, pss.learn(problem, seed=seed, progress=False)
+        return problem, pss.learn(problem, seed=seed, runs=1, progress=False)
 
 
 def _run(problem, schema, seed: int):

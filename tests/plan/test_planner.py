@@ -14,13 +14,13 @@ import pss_opt as pss
 from pss_opt.plan import Plan, Planner, Result
 from pss_opt.plan.query import resolve_target
 from pss_opt.reproduce import PLANNER_OPTIONS
+from tests.helpers import learned_schema
 
 
-def _learn(name: str, seed: int = 0):
-    problem = pss.load_problem(name)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return problem, pss.learn(problem, seed=seed, progress=False)
+def _learn(name: str, seed: int = 0, runs: int | None = 1):
+    """(problem, schema): one run of the paper's schedule unless ``runs`` says otherwise
+    (None: the problem file's four)."""
+    return pss.load_problem(name), learned_schema(name, seed, runs)
 
 
 @pytest.fixture(scope="module")
@@ -197,6 +197,20 @@ def test_case3_stuck_tool_brings_the_ball_to_both_targets(case3, name):
     np.testing.assert_allclose(result.trajectory.y[:n], approach.states[:n], atol=1e-9)
     np.testing.assert_array_equal(approach.states, schema.log.y[approach.start:
                                                                 approach.onset + 1])
+
+
+@pytest.mark.parametrize("name", ["tool-to-near", "tool-to-far"])
+def test_case3_tasks_on_the_problem_files_schedule(name):
+    """What ``make run`` does: seed 0 learned with the problem file's four runs
+    (shared with test_boundary.py) reaches both targets through hand → L → ball."""
+    problem, schema = _learn("case3", 0, runs=None)
+    assert schema.info["runs"] == 4
+    task = _task(problem, name)
+    result = Planner(schema, **PLANNER_OPTIONS).execute(
+        problem.make_world(seed=0), dict(task.target), theta0=task.theta0,
+        tolerance=task.tolerance, max_steps=600)
+    assert [len(schema.modes.modes[m]) for m in result.modes][:3] == [1, 2, 3]
+    assert result.success and result.final_error < task.tolerance, result
 
 
 def test_case3_from_another_arm_pose_follows_the_recorded_hand_path(case3):
@@ -457,7 +471,7 @@ def test_with_observation_noise_the_step_is_one_the_mode_detector_sees():
     problem = replace(pss.load_problem("case2"), noise=0.002)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        schema = pss.learn(problem, seed=0, progress=False)
+        schema = pss.learn(problem, seed=0, runs=1, progress=False)
     tol = float(schema.modes.still_tol.max())
     assert 0.015 < tol < 0.03
     assert Planner(schema).gamma == pytest.approx(2 * tol)

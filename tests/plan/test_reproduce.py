@@ -20,8 +20,8 @@ def test_report_keys_and_file(report):
     for key in ("problem", "seed", "exploration_steps", "groups", "modes", "tasks",
                 "kinematics", "timings"):
         assert key in rep
-    assert rep["problem"] == "case1" and rep["seed"] == 0 and rep["runs"] == 1
-    assert 3000 <= rep["exploration_steps"] <= 3400  # the schedule of case1.toml
+    assert rep["problem"] == "case1" and rep["seed"] == 0 and rep["runs"] == 4
+    assert 4 * 3000 <= rep["exploration_steps"] <= 4 * 3400  # case1.toml: 4 runs
     assert sorted(a for g in rep["groups"] for a in g) == [0, 1, 2, 3]
     assert rep["modes"][0] == [0]
     assert set(rep["kinematics"]) == {"rms", "max"} and 0 < rep["kinematics"]["rms"] < 0.01
