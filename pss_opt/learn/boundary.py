@@ -59,20 +59,22 @@ Decisions where the paper is silent:
   turns with the cause is what a rigid cause with a pose implies, and the kernel on x
   cannot express it (case 3 seed 4's tool → ball: CV 0.967 against 0.957, inside the
   margin, so it kept the kernel on x; held out 0.61 → 0.77 with the frame; seeds 0–3
-  chose the frame anyway and are unchanged). Nor does the best rotating frame give way to
-  the linear frame unless it classifies fewer by more than the paired standard error (it
-  must still classify more than the kernel on x): cross-validation on B_ij alone
-  under-rates it, since only a chosen rotating frame is fitted on the surface samples
-  below (case 3 seed 6 learned from four runs: CV 0.885 against the linear frame's 0.892,
-  one standard error 0.01; held out on the other seeds' one-run B_ij 0.80 with the linear
-  frame, 0.92 with its own; every pair of seeds 0–9, four runs on one run: 0.934 → 0.946,
-  worst pair 0.58 → 0.80; one run: no seed of 0–9 changes). D is then the translation u is
-  invariant to (D_p0 = D_q1 = 1), which carries samples and curves between levels as a
-  linear frame does; :class:`ContactFrameSVM` gives F, ∂F/∂x (through ∂u/∂x), its CasADi
-  expression and its slices for either kind. Measured on case 3 (full schedule,
-  ``pss.learn``, trained on seed s and tested on the events of the four other seeds,
-  s = 0–4): tool → ball 0.58, 0.54, 0.62, 0.55, 0.47 → 0.78, 0.75, 0.86, 0.87, 0.47
-  (seeds 0–3 choose the tool's angle and corner; seed 4 has 17 events and keeps the
+  chose the frame anyway and are unchanged). Nor does the linear frame replace the best
+  rotating frame, however it scores: cross-validation on B_ij alone under-rates the
+  rotating frame, since only a chosen rotating frame is fitted on the surface samples
+  below, and a linear frame cannot turn with the cause. Case 3 seed 6 learned from four
+  runs: CV 0.884 against the linear frame's 0.895, more than one paired standard error
+  apart. Held out on the other seeds' one-run B_ij it scores 0.928 with its rotating
+  frame and 0.764 with the linear one. Before, the rotating frame gave way when it was
+  more than one paired standard error worse. That changed only this schema of the 30
+  measured (seeds 0–19 one run, seeds 0–9 four runs); every pair of seeds 0–9 (four runs
+  on one run): tool → ball 0.934 → 0.950, worst pair 0.579 → 0.804. D is then the
+  translation u is invariant to (D_p0 = D_q1 = 1), which carries samples and curves
+  between levels as a linear frame does; :class:`ContactFrameSVM` gives F, ∂F/∂x
+  (through ∂u/∂x), its CasADi expression and its slices for either kind. Measured on
+  case 3 (one run, ``pss.learn``, trained on seed s and tested on the events of the
+  four other seeds, s = 0–4): tool → ball 0.58, 0.54, 0.62, 0.55, 0.47 → 0.78, 0.75,
+  0.86, 0.87, 0.47 (seeds 0–3 choose the tool's angle and corner; seed 4 has 17 events and keeps the
   paper's kernel). With the present exploration (HEAD c1604c4, 180–230 events), the same
   test gives 0.85, 0.78, 0.85, 0.91, 0.77 (all five choose a rotating frame; per test
   seed 0.67–0.97). That is not the cap of the samples: a classifier that knows the L's
@@ -422,7 +424,6 @@ _BLOCKED_ACROSS = 0.1
 # an onset's contact, one per grid cell of this x it (see the module notes)
 _EFFECT_OFFSET, _EFFECT_DEPTH, _EFFECT_TUBE = 0.005, (0.05, 0.1), 0.03
 _EFFECT_NEAR, _EFFECT_CELL = 0.4, 0.02
-_GIVE_WAY = 1.0  # the best rotating frame gives way to the linear frame if this many SE worse
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
@@ -1386,9 +1387,8 @@ def _select(before: np.ndarray, after: np.ndarray, dk: int, frame, *, scale: flo
             chosen = entry
     if chosen is None:
         return np.zeros((dk, dl)), 1.0, scale, float("nan"), None
-    if turning is not None and chosen[4] is None and turning[3] > default.mean() + 1e-12 \
-            and turning[3] >= chosen[3] - _GIVE_WAY * _paired_se(turning[6], chosen[6]):
-        chosen = turning  # a posed cause's own frame, unless clearly worse (module notes)
+    if turning is not None and chosen[4] is None and turning[3] > default.mean() + 1e-12:
+        chosen = turning  # a posed cause's own frame, whenever it beats x (module notes)
     shift, weight, sigma, cv, rotation, candidate, _ = chosen
     if len(everything[0]) > n:  # σ_s from the data scale of all the events
         sigma = _sigma(*everything, candidate, scale)

@@ -788,15 +788,14 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     for b in four_runs("case3").boundaries:
         # measured (the Makefile's AVX2 code): hand -> tool 0.976, 0.964, 0.978, 0.904,
         # tool -> ball 0.982, 0.964, 0.976, 0.955; every pair of seeds 0-9 (four runs on
-        # one run): hand -> tool 0.954, worst pair 0.868; tool -> ball 0.934, worst pair
-        # 0.579 (seed 6 chose the linear frame, CV 0.895 against its rotating frame's
-        # 0.884; 0.946 and 0.801 before replays were capped at 0.9, when seed 6 kept its
-        # rotating frame). First measured on another machine: 0.951, 0.967, 0.975, 0.931;
-        # all pairs 0.954 and 0.950.
+        # one run): hand -> tool 0.954, worst pair 0.868; tool -> ball 0.950, worst pair
+        # 0.804 (0.934 and 0.579 while the rotating frame gave way to the linear one when
+        # one paired standard error worse in CV, as on seed 6). First measured on another
+        # machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954 and 0.950.
         correct = [case3_held_out(b, s).mean() for s in (1, 2, 3, 4)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
         # measured: max 0.018 and 0.011 (seeds 0-9: hand -> tool within 0.02 on 8 of them,
-        # tool -> ball on 7)
+        # seeds 2 and 5 0.032; tool -> ball on 7, seeds 4, 6, 7 0.082, 0.086, 0.024)
         for curve in b.curves:
             d = l_distance(world, b, curve.nodes, curve.fixed)
             assert np.abs(d).max() < 0.02, np.round(d, 3)
@@ -1213,12 +1212,14 @@ def test_model_selection_finds_the_rotating_frame(order, swap):
     assert paper.mean() < cv - 0.1
 
 
-@pytest.mark.parametrize("rotating_right, expected", [(106, "rotating"), (60, "linear")])
-def test_a_rotating_frame_gives_way_only_when_clearly_worse(monkeypatch, rotating_right,
-                                                            expected):
+@pytest.mark.parametrize("rotating_right, expected", [(106, "rotating"), (100, "rotating"),
+                                                     (90, "linear")])
+def test_a_rotating_frame_is_kept_whenever_it_beats_the_kernel_on_x(monkeypatch,
+                                                                    rotating_right, expected):
     """Cross-validated on B_ij alone, the frame a posed cause implies is under-rated (only
-    a chosen rotating frame is fitted on the surface samples): it is kept within one paired
-    standard error of the best other candidate, and gives way when clearly worse."""
+    a chosen rotating frame is fitted on the surface samples): it is kept whenever it
+    classifies more than the paper's kernel on x, however much better the linear frame
+    scores; otherwise the linear frame is chosen by its own margin over the kernel."""
     from pss_opt.learn import boundary
 
     n = 60
@@ -1243,9 +1244,9 @@ def test_a_rotating_frame_gives_way_only_when_clearly_worse(monkeypatch, rotatin
     monkeypatch.setattr(boundary, "_cv", cv)
     shift, weight, sigma, score, rotation = boundary._select(
         before, after, 3, frame, scale=1.0, nu=1000.0, solver="clarabel", folds=3)
-    if expected == "rotating":  # 0.883 against 0.900, paired standard error 0.042
-        assert rotation == (2, 0, 1, 1) and score == pytest.approx(106 / 120)
-    else:
+    if expected == "rotating":  # 0.883 or 0.833 against 0.900 (paired SE 0.042 and 0.047)
+        assert rotation == (2, 0, 1, 1) and score == pytest.approx(rotating_right / 120)
+    else:  # 0.75, below the kernel on x
         assert rotation is None and weight == 0.3 and score == pytest.approx(0.9)
         np.testing.assert_array_equal(shift, frame)
 
