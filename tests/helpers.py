@@ -73,6 +73,18 @@ def tip_positions(log, names, body, columns, quiet=()):
     return log.y[tip][:, [list(names).index(c) for c in columns]]
 
 
+TRUE_CHAINS = {"case1": {("hand",), ("hand", "box"), ("hand", "box", "ball")},
+               "case2": {("hand",), ("hand", "ball")},
+               "case3": {("hand",), ("hand", "tool"), ("hand", "tool", "ball")}}
+
+
+def named_chains(schema, world) -> set[tuple[str, ...]]:
+    """The learned chains, translated to body names through the test's ground truth."""
+    names = world.observation_names
+    return {tuple(names[schema.modes.groups[g][0]].split(".")[0] for g in chain)
+            for chain in schema.modes.modes}
+
+
 def group_of(world, modes, body: str) -> int:
     """The learned group holding ``body``'s coordinates (by ground-truth names)."""
     names = world.observation_names

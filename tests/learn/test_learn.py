@@ -8,21 +8,7 @@ import pytest
 import pss_opt as pss
 from pss_opt.learn import fit_schema
 from pss_opt.learn.log import ExplorationLog
-from tests.helpers import group_of, learned_schema, tip_positions
-
-TRUE_CHAINS = {"case1": {("hand",), ("hand", "box"), ("hand", "box", "ball")},
-               "case2": {("hand",), ("hand", "ball")},
-               "case3": {("hand",), ("hand", "tool"), ("hand", "tool", "ball")}}
-
-
-def _body(world, index):
-    return world.observation_names[index].split(".")[0]
-
-
-def named_chains(schema, world):
-    """The learned chains, translated to body names through the test's ground truth."""
-    groups = schema.modes.groups
-    return {tuple(_body(world, groups[g][0]) for g in chain) for chain in schema.modes.modes}
+from tests.helpers import TRUE_CHAINS, group_of, learned_schema, named_chains, tip_positions
 
 
 @pytest.fixture(scope="module")
