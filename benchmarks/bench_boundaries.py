@@ -28,11 +28,12 @@ scored in two ways:
 
 e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, 1 worker).
 ``steps`` multiplies the schedule's stages' steps, one factor for all or one per stage
-(``bench_boundaries.py 5 case1 2 4,1,1``: four times the babbling): how the figures
-depend on how much the exploration saw (the problem files keep the paper's schedules).
-``runs`` > 1 learns each training seed from that many independent explorations
-(``pss.learn(runs=)``) and scores it on the B_ij of the other seeds learned from one run
-(``bench_boundaries.py 5 case3 2 1 4``); nodes are the training schemas'.
+(``bench_boundaries.py 5 case1 2 4,1,1 1``: one run with four times the babbling): how the figures
+depend on how much the exploration saw. ``runs`` is the number of independent
+explorations each training seed learns from (``pss.learn(runs=)``; default the problem
+file's ``schedule.runs``, 4; ``bench_boundaries.py 5 case3 2 1 1``: the paper's one run);
+the training seeds are scored on the B_ij of the other seeds learned from one run; nodes
+are the training schemas'.
 """
 
 from __future__ import annotations
@@ -74,10 +75,11 @@ def _learn(job: tuple[str, int, tuple[float, ...], int]):
     return schema, time.perf_counter() - start
 
 
-def _learn_seeds(case: str, seeds: int, workers: int, steps: tuple[float, ...], runs: int
-                 ) -> tuple[list, list]:
+def _learn_seeds(case: str, seeds: int, workers: int, steps: tuple[float, ...],
+                 runs: int | None) -> tuple[list, list]:
     """((schema, learn time) of seeds 0 … seeds−1 from one run each: the held-out data,
-    the same from ``runs`` runs each: the schemas scored)."""
+    the same from ``runs`` runs each (None: the problem file's): the schemas scored)."""
+    runs = pss.load_problem(case).runs if runs is None else runs
     jobs = [(case, s, steps, r) for r in sorted({runs, 1}) for s in range(seeds)]
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
@@ -87,14 +89,14 @@ def _learn_seeds(case: str, seeds: int, workers: int, steps: tuple[float, ...], 
     return done[:seeds], done[-seeds:]
 
 
-def _arguments() -> tuple[int, tuple[str, ...], int, tuple[float, ...], int]:
+def _arguments() -> tuple[int, tuple[str, ...], int, tuple[float, ...], int | None]:
     """(seeds, cases, workers, steps, runs) from the command line (the module notes)."""
     argv = sys.argv[1:]
     return (int(argv[0]) if len(argv) > 0 else 5,
             tuple(argv[1].split(",")) if len(argv) > 1 else ("case1", "case2", "case3"),
             int(argv[2]) if len(argv) > 2 else 1,
             tuple(map(float, argv[3].split(","))) if len(argv) > 3 else (1.0,),
-            int(argv[4]) if len(argv) > 4 else 1)
+            int(argv[4]) if len(argv) > 4 else None)
 
 
 def _named(schema, names: tuple[str, ...]) -> dict[tuple[str, ...], tuple]:
@@ -174,7 +176,8 @@ def _accuracy(b, coords, before, after, other_coords) -> float:
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int = 1) -> list[dict]:
+        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int | None = None
+        ) -> list[dict]:
     """One row per (case, boundary): held-out accuracies and node distances per seed (a
     boundary some seed did not learn: a row naming those seeds); ``steps`` and ``runs``
     as in the module notes."""

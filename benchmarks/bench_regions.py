@@ -16,8 +16,8 @@ near each seed's log took the object to each task target (the planner raises
         [workers] [steps] [runs]
 
 e.g. ``bench_regions.py 10 case3 2``; ``steps`` and ``runs`` as in
-:mod:`bench_boundaries` (``runs`` > 1: the training seeds learn from that many
-independent explorations and are scored on one-run test seeds).
+:mod:`bench_boundaries` (the training seeds learn from ``runs`` independent explorations,
+default the problem file's, and are scored on one-run test seeds).
 
 Measured (seeds 0–9, ellipsoids, mean over pairs and worst pair): one run, case 1 box
 0.966 / 0.713, ball 0.919 / 0.681; case 2 ball 0.852 / 0.589; case 3 tool 0.989 / 0.914,
@@ -52,7 +52,8 @@ def _tip_positions(schema, names, body: str) -> tuple[np.ndarray, list[str]]:
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int = 1) -> list[dict]:
+        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int | None = None
+        ) -> list[dict]:
     """One row per (case, object): region containment per training seed and method."""
     rows = []
     for case in cases:

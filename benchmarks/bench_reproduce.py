@@ -8,8 +8,8 @@ and per case the median learning time.
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_reproduce.py [seeds] [cases] [runs]
 
 e.g. ``bench_reproduce.py 5 case1,case2`` (default: seeds 0–9 of the three cases, issue 5);
-``runs`` > 1 learns each schema from that many independent explorations
-(``bench_reproduce.py 10 case3 4``).
+``runs`` is the number of independent explorations each schema learns from (default the
+problem file's ``schedule.runs``, 4; ``bench_reproduce.py 10 case3 1``: the paper's one).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pss_opt.reproduce import reproduce
 
 
 def run(seeds: int = 10, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        runs: int = 1) -> list[dict]:
+        runs: int | None = None) -> list[dict]:
     """One row per (case, task): success rate and times over ``seeds`` seeds."""
     rows = []
     with tempfile.TemporaryDirectory() as out, warnings.catch_warnings():
@@ -63,7 +63,7 @@ def _why(task: dict) -> str:
 def main() -> None:
     seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 10
     cases = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else ("case1", "case2", "case3")
-    rows = run(seeds, cases, int(sys.argv[3]) if len(sys.argv) > 3 else 1)
+    rows = run(seeds, cases, int(sys.argv[3]) if len(sys.argv) > 3 else None)
     head = ("case", "task", "success", "steps", "plan_ms", "execute_s", "learn_s", "failures")
     print(" | ".join(f"{h:>18}" if h != "failures" else h for h in head))
     for row in rows:

@@ -292,7 +292,7 @@ Decisions where the paper is silent:
   lie over the top where a seed has no sample (seed 2: 7 free samples above the top's
   right half, 8–11 cm above it, and no blocked step there; seeds 7, 8: 2–3 cm low over
   the top's middle). With four times the babbling (``bench_boundaries.py 10 case1 2
-  4,1,1``, seeds 0–9): held out 0.965 (worst pair 0.940), onsets 0.967 (0.939), every
+  4,1,1 1``, one run, seeds 0–9): held out 0.965 (worst pair 0.940), onsets 0.967 (0.939), every
   node within 0.018 (the twins kept near a push instead: 0.960, 0.962 and nodes up to
   0.087). Planning (seeds 0–9): reach, push-box and push-ball-with-box 10/10, push-box
   65.9 steps (75.1 before the blocked steps), with the planner's slide along F's level

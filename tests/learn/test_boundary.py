@@ -695,7 +695,7 @@ def test_boundaries_reach_the_target_with_four_times_the_babbling(case):
     for seed in (1, 2, 3, 4):
         # measured: case 1 0.961, 0.974, 0.961, 0.978 (0.955, 0.959, 0.967, 0.957 with the
         # blocked steps' twins at fixed depths); case 2 0.971, 0.973, 0.966, 0.979
-        # (bench_boundaries.py 5 caseN 2 4,1,...: over every pair of seeds 0-4 mean 0.965
+        # (bench_boundaries.py 5 caseN 2 4,1,... 1: over every pair of seeds 0-4 mean 0.965
         # and 0.974, worst 0.939 and 0.962)
         correct = schedule_held_out(case, b, seed, onsets=True, babbling=4)
         assert correct.mean() >= MIN_ACCURACY, (seed, correct.mean())
