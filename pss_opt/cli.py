@@ -100,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--schema", help="a saved schema (default: learn one now)")
     check.add_argument("--seed", type=int, default=0)
     check.add_argument("--runs", type=int, default=None,
-                       help="without --schema: independent explorations learned together")
+                       help="without --schema: independent explorations learned together "
+                            "(default: the problem file's schedule.runs)")
     check.add_argument("-n", type=int, default=1000, help="random configurations to test")
     check.add_argument("--quiet", action="store_true", help="no progress bar")
     check.set_defaults(func=_validate_kinematics)

@@ -119,7 +119,12 @@ class Task:
 
 @dataclass(frozen=True)
 class Problem:
-    """A validated problem file. ``make_world(seed=...)`` builds its simulated world."""
+    """A validated problem file. ``make_world(seed=...)`` builds its simulated world.
+
+    ``schedule`` holds the stages of one exploration run (section 4), ``runs`` how many
+    independent runs of them :func:`pss_opt.learn` learns from (``schedule.runs``, 1
+    unless the file says).
+    """
 
     name: str
     path: Path
