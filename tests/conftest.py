@@ -24,7 +24,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
 @pytest.fixture(scope="session", autouse=True)
 def _shared_schemas(tmp_path_factory):
-    """The folder where ``tests.helpers.learned`` keeps the schemas this session learned:
+    """The folder where ``tests.helpers.learned_schema`` keeps the schemas this session learned:
     one for all xdist workers (their temporary folders' parent)."""
     base = tmp_path_factory.getbasetemp()
     if os.environ.get("PYTEST_XDIST_WORKER"):

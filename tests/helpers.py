@@ -95,12 +95,14 @@ def learned_schema(case: str, seed: int = 0, runs: int | None = None):
     """``pss.learn(load_problem(case), seed=seed, runs=runs)`` (warnings off), learned once
     per test session: test files and xdist workers share it through a schema file in
     ``PSS_TEST_SCHEMAS`` (conftest.py), which learning's determinism and the exact save /
-    load round trip make the same schema."""
-    return _learned(case, seed, runs)
+    load round trip make the same schema. ``runs=None``: the problem file's."""
+    import pss_opt as pss
+
+    return _learned(case, seed, pss.load_problem(case).runs if runs is None else runs)
 
 
 @functools.cache
-def _learned(case: str, seed: int, runs: int | None):
+def _learned(case: str, seed: int, runs: int):
     import pss_opt as pss
 
     folder = Path(os.environ["PSS_TEST_SCHEMAS"])

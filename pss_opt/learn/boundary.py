@@ -72,18 +72,18 @@ Decisions where the paper is silent:
   translation u is invariant to (D_p0 = D_q1 = 1), which carries samples and curves
   between levels as a linear frame does; :class:`ContactFrameSVM` gives F, ∂F/∂x
   (through ∂u/∂x), its CasADi expression and its slices for either kind. Measured on
-  case 3 (one run, ``pss.learn``, trained on seed s and tested on the events of the
-  four other seeds, s = 0–4): tool → ball 0.58, 0.54, 0.62, 0.55, 0.47 → 0.78, 0.75,
-  0.86, 0.87, 0.47 (seeds 0–3 choose the tool's angle and corner; seed 4 has 17 events and keeps the
-  paper's kernel). With the present exploration (HEAD c1604c4, 180–230 events), the same
-  test gives 0.85, 0.78, 0.85, 0.91, 0.77 (all five choose a rotating frame; per test
-  seed 0.67–0.97). That is not the cap of the samples: a classifier that knows the L's
-  true shape and calls a sample in contact when the ball lies within 0.1 mm of it gets
-  0.97–0.99 per seed (within 1 mm: 0.92–0.97, so the free samples within 0.1–1 mm of
-  contact are only 2–5 %). The kernel fitted on B_ij alone is short on coverage: each
-  seed touches other faces of the L, and the held-out free samples it calls in contact
-  lie 1–12 mm off the L and 2–4 cm from every free sample the training seed logged, while
-  its sustained pushes lie within 1 mm of most held-out contacts.
+  case 3 (one run, ``pss.learn``, trained on seed s and tested on the events of the four
+  other seeds, s = 0–4): tool → ball 0.58, 0.54, 0.62, 0.55, 0.47 → 0.78, 0.75, 0.86,
+  0.87, 0.47 (seeds 0–3 choose the tool's angle and corner; seed 4 has 17 events and
+  keeps the paper's kernel). With the present exploration (HEAD c1604c4, 180–230
+  events), the same test gives 0.85, 0.78, 0.85, 0.91, 0.77 (all five choose a rotating
+  frame; per test seed 0.67–0.97). That is not the cap of the samples: a classifier that
+  knows the L's true shape and calls a sample in contact when the ball lies within 0.1
+  mm of it gets 0.97–0.99 per seed (within 1 mm: 0.92–0.97, so the free samples within
+  0.1–1 mm of contact are only 2–5 %). The kernel fitted on B_ij alone is short on
+  coverage: each seed touches other faces of the L, and the held-out free samples it
+  calls in contact lie 1–12 mm off the L and 2–4 cm from every free sample the training
+  seed logged, while its sustained pushes lie within 1 mm of most held-out contacts.
 
   So a chosen rotating frame is fitted on more of what the log holds (an extension of
   Eq. 3.8; :func:`_surface_samples`, arrays only). Every sample t in mode j whose next
@@ -292,11 +292,11 @@ Decisions where the paper is silent:
   lie over the top where a seed has no sample (seed 2: 7 free samples above the top's
   right half, 8–11 cm above it, and no blocked step there; seeds 7, 8: 2–3 cm low over
   the top's middle). With four times the babbling (``bench_boundaries.py 10 case1 2
-  4,1,1 1``, one run, seeds 0–9): held out 0.965 (worst pair 0.940), onsets 0.967 (0.939), every
-  node within 0.018 (the twins kept near a push instead: 0.960, 0.962 and nodes up to
-  0.087). Planning (seeds 0–9): reach, push-box and push-ball-with-box 10/10, push-box
-  65.9 steps (75.1 before the blocked steps), with the planner's slide along F's level
-  set where the route turns a corner closer than the kept margin
+  4,1,1 1``, one run, seeds 0–9): held out 0.965 (worst pair 0.940), onsets 0.967
+  (0.939), every node within 0.018 (the twins kept near a push instead: 0.960, 0.962 and
+  nodes up to 0.087). Planning (seeds 0–9): reach, push-box and push-ball-with-box
+  10/10, push-box 65.9 steps (75.1 before the blocked steps), with the planner's slide
+  along F's level set where the route turns a corner closer than the kept margin
   (``pss_opt.plan.planner``, ``_Run._along_route``; without it seed 2's push-box stalls).
   The misses left: after samples 2–7 mm off the box (it slid on after the push; a
   classifier that knows the box and calls contact within 0.1 mm gets 0.98–1.00 per

@@ -34,7 +34,7 @@ def learn(problem, *, seed: int = 0, runs: int | None = None, progress: bool = T
         babbling, whose contacts its later stages replay, so several runs see more of
         every body than one run with a schedule as many times as long. Measured on case
         3, each seed's boundaries on the other seeds' one-run B_ij (seeds 0-9): hand ->
-        tool 0.913 with one run, 0.954 with 4 runs; tool -> ball 0.920, 0.934; ball
+        tool 0.913 with one run, 0.954 with 4 runs; tool -> ball 0.920, 0.950; ball
         regions 0.803, 0.965 of the other seeds' ball positions; both tasks reached on
         12 and 18 of the 20 seed-tasks.
     progress : show a progress bar over exploration steps (only on a terminal).

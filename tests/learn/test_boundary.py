@@ -842,18 +842,18 @@ def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
 def test_case3_boundaries_reach_the_target_with_four_runs(train):
     """Learned from the problem file's four independent runs of the paper's stages: each
     boundary classifies the B_ij of each other seed (one run each) with >= 95 % accuracy
-    on the mean. One run's F misses the faces of the L its
-    babbling never touched, which the other seeds' replays touch many times; a run four
-    times as long replays its own few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The
-    curves' nodes lie within 0.02 of the L."""
+    on the mean. One run's F misses the faces of the L its babbling never touched, which
+    the other seeds' replays touch many times; a run four times as long replays its own
+    few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The curves' nodes lie within 0.02 of
+    the L."""
     world = pss.load_problem("case3").make_world(seed=train)
     for b in four_runs("case3", train).boundaries:
-        # measured (the Makefile's AVX2 code): hand -> tool 0.976, 0.964, 0.978, 0.904,
-        # tool -> ball 0.982, 0.964, 0.976, 0.955; every pair of seeds 0-9 (four runs on
-        # one run): hand -> tool 0.954, worst pair 0.868; tool -> ball 0.950, worst pair
-        # 0.804 (0.934 and 0.579 while the rotating frame gave way to the linear one when
-        # one paired standard error worse in CV, as on seed 6). First measured on another
-        # machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954 and 0.950.
+        # measured (the Makefile's AVX2 code), seed 0 on 1-4: hand -> tool 0.976, 0.964,
+        # 0.978, 0.904, tool -> ball 0.982, 0.964, 0.976, 0.955; every pair of seeds 0-9
+        # (four runs on one run): hand -> tool 0.954, worst pair 0.868; tool -> ball
+        # 0.950, worst pair 0.804 (0.934 and 0.579 while the rotating frame gave way to
+        # the linear one when one paired standard error worse in CV, as on seed 6). First
+        # measured on another machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954, 0.950.
         correct = [case3_held_out(b, s, train).mean() for s in others(train)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
         # measured: max 0.018 and 0.011, seed 1 0.019 and 0.011 (seeds 0-9: hand -> tool
