@@ -28,8 +28,8 @@ scored in two ways:
 
 e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, 1 worker).
 ``steps`` multiplies the schedule's stages' steps, one factor for all or one per stage
-(``bench_boundaries.py 5 case1 2 4,1,1 1``: one run with four times the babbling): how the figures
-depend on how much the exploration saw. ``runs`` is the number of independent
+(``bench_boundaries.py 5 case1 2 4,1,1 1``: one run with four times the babbling): how
+the figures depend on how much the exploration saw. ``runs`` is the number of independent
 explorations each training seed learns from (``pss.learn(runs=)``; default the problem
 file's ``schedule.runs``, 4; ``bench_boundaries.py 5 case3 2 1 1``: the paper's one run);
 the training seeds are scored on the B_ij of the other seeds learned from one run; nodes
