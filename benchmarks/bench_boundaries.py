@@ -24,9 +24,11 @@ scored in two ways:
   hand → L 0.996–1.000, L → ball 0.978–0.996.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_boundaries.py [seeds] [cases] \
-        [workers] [steps] [runs]
+        [n_jobs] [steps] [runs]
 
-e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, 1 worker).
+e.g. ``bench_boundaries.py 5 case3 2`` (default: seeds 0–4 of the three cases, one
+process). The seeds learn side by side through joblib (``n_jobs`` −1: one per CPU), so
+under ``joblib.parallel_config(backend="dask")`` a Dask cluster runs them.
 ``steps`` multiplies the schedule's stages' steps, one factor for all or one per stage
 (``bench_boundaries.py 5 case1 2 4,1,1 1``: one run with four times the babbling): how
 the figures depend on how much the exploration saw. ``runs`` is the number of independent
@@ -41,10 +43,10 @@ from __future__ import annotations
 import sys
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
+from joblib import Parallel, delayed
 
 import pss_opt as pss
 from pss_opt.world.geometry import Body, distance
@@ -75,22 +77,18 @@ def _learn(job: tuple[str, int, tuple[float, ...], int]):
     return schema, time.perf_counter() - start
 
 
-def _learn_seeds(case: str, seeds: int, workers: int, steps: tuple[float, ...],
+def _learn_seeds(case: str, seeds: int, n_jobs: int, steps: tuple[float, ...],
                  runs: int | None) -> tuple[list, list]:
     """((schema, learn time) of seeds 0 … seeds−1 from one run each: the held-out data,
     the same from ``runs`` runs each (None: the problem file's): the schemas scored)."""
     runs = pss.load_problem(case).runs if runs is None else runs
     jobs = [(case, s, steps, r) for r in sorted({runs, 1}) for s in range(seeds)]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            done = list(pool.map(_learn, jobs))
-    else:
-        done = [_learn(job) for job in jobs]
+    done = Parallel(n_jobs=n_jobs)(delayed(_learn)(job) for job in jobs)
     return done[:seeds], done[-seeds:]
 
 
 def _arguments() -> tuple[int, tuple[str, ...], int, tuple[float, ...], int | None]:
-    """(seeds, cases, workers, steps, runs) from the command line (the module notes)."""
+    """(seeds, cases, n_jobs, steps, runs) from the command line (the module notes)."""
     argv = sys.argv[1:]
     return (int(argv[0]) if len(argv) > 0 else 5,
             tuple(argv[1].split(",")) if len(argv) > 1 else ("case1", "case2", "case3"),
@@ -176,7 +174,7 @@ def _accuracy(b, coords, before, after, other_coords) -> float:
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int | None = None
+        n_jobs: int = 1, steps: tuple[float, ...] = (1.0,), runs: int | None = None
         ) -> list[dict]:
     """One row per (case, boundary): held-out accuracies and node distances per seed (a
     boundary some seed did not learn: a row naming those seeds); ``steps`` and ``runs``
@@ -184,7 +182,7 @@ def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
     rows = []
     for case in cases:
         problem = _problem(case, steps)
-        held, learned = _learn_seeds(case, seeds, workers, steps, runs)
+        held, learned = _learn_seeds(case, seeds, n_jobs, steps, runs)
         names = [problem.make_world(seed=s).observation_names for s in range(seeds)]
         named = [_named(schema, names[s]) for s, (schema, _) in enumerate(learned)]
         tests = [_named(schema, names[s]) for s, (schema, _) in enumerate(held)]

@@ -13,7 +13,7 @@ near each seed's log took the object to each task target (the planner raises
 ``UnreachableTargetError`` beyond its regions).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_regions.py [seeds] [cases] \
-        [workers] [steps] [runs]
+        [n_jobs] [steps] [runs]
 
 e.g. ``bench_regions.py 10 case3 2``; ``steps`` and ``runs`` as in
 :mod:`bench_boundaries` (the training seeds learn from ``runs`` independent explorations,
@@ -52,14 +52,14 @@ def _tip_positions(schema, names, body: str) -> tuple[np.ndarray, list[str]]:
 
 
 def run(seeds: int = 5, cases: tuple[str, ...] = ("case1", "case2", "case3"),
-        workers: int = 1, steps: tuple[float, ...] = (1.0,), runs: int | None = None
+        n_jobs: int = 1, steps: tuple[float, ...] = (1.0,), runs: int | None = None
         ) -> list[dict]:
     """One row per (case, object): region containment per training seed and method."""
     rows = []
     for case in cases:
         problem = _problem(case, steps)
         held, learned = ([schema for schema, _ in done]
-                         for done in _learn_seeds(case, seeds, workers, steps, runs))
+                         for done in _learn_seeds(case, seeds, n_jobs, steps, runs))
         names = [problem.make_world(seed=s).observation_names for s in range(seeds)]
         for obj in problem.objects:
             tests = [_tip_positions(held[s], names[s], obj.name) for s in range(seeds)]

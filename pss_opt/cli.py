@@ -38,7 +38,8 @@ def _learn(args) -> None:
     from .learn import learn
 
     problem = _problem_or_exit(args.problem)
-    schema = learn(problem, seed=args.seed, runs=args.runs, progress=not args.quiet)
+    schema = learn(problem, seed=args.seed, runs=args.runs, n_jobs=args.jobs,
+                   progress=not args.quiet)
     out = Path(args.out or f"{problem.name}.schema")
     schema.save(out)
     modes = schema.modes
@@ -53,7 +54,8 @@ def _validate_kinematics(args) -> None:
 
     problem = _problem_or_exit(args.problem)
     schema = (BodySchema.load(args.schema) if args.schema
-              else learn(problem, seed=args.seed, runs=args.runs, progress=not args.quiet))
+              else learn(problem, seed=args.seed, runs=args.runs, n_jobs=args.jobs,
+                    progress=not args.quiet))
     print(kinematics(schema, problem, n=args.n, seed=args.seed))
 
 
@@ -63,7 +65,8 @@ def _reproduce(args) -> None:
 
     names = problem_names() if args.problem == "all" else [args.problem]
     for name in names:
-        report = reproduce(name, seed=args.seed, runs=args.runs, out_dir=args.out)
+        report = reproduce(name, seed=args.seed, runs=args.runs, n_jobs=args.jobs,
+                           out_dir=args.out)
         done = sum(bool(t["success"]) for t in report["tasks"])
         print(f"{report['problem']}: {done}/{len(report['tasks'])} tasks succeeded, "
               f"{report['exploration_steps']} exploration steps, learning "
@@ -73,6 +76,12 @@ def _reproduce(args) -> None:
             print(f"  {task['name']:<20} {'ok' if task['success'] else 'FAILED':<7} "
                   + (f"error {error:.3f} in {task['steps']} steps" if error is not None
                      else task.get("error", "not planned")))
+
+
+def _jobs(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("-j", "--jobs", type=int, default=1,
+                        help="processes exploring the runs at once (-1: one per CPU; "
+                             "the schema does not depend on it)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--runs", type=int, default=None,
                        help="independent explorations learned together (default: the "
                             "problem file's schedule.runs)")
+    _jobs(learn)
     learn.add_argument("--out", help="schema file to write (default: <name>.schema)")
     learn.add_argument("--quiet", action="store_true", help="no progress bar")
     learn.set_defaults(func=_learn)
@@ -102,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--runs", type=int, default=None,
                        help="without --schema: independent explorations learned together "
                             "(default: the problem file's schedule.runs)")
+    _jobs(check)
     check.add_argument("-n", type=int, default=1000, help="random configurations to test")
     check.add_argument("--quiet", action="store_true", help="no progress bar")
     check.set_defaults(func=_validate_kinematics)
@@ -113,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--runs", type=int, default=None,
                      help="independent explorations learned together (default: the problem "
                           "file's schedule.runs; 1 explores as much as the paper)")
+    _jobs(rep)
     rep.add_argument("--out", default="out", help="output folder (default: out)")
     rep.set_defaults(func=_reproduce)
     return parser

@@ -28,8 +28,9 @@ PLANNER_OPTIONS: Mapping[str, Any] = {"extrapolate": 0.1}
 
 
 def reproduce(problem: str | Problem, *, seed: int = 0, runs: int | None = None,
-              out_dir: str | Path = "out", planner_options: Mapping[str, Any] | None = None,
-              max_steps: int = 600, figures: bool = True) -> dict:
+              n_jobs: int = 1, out_dir: str | Path = "out",
+              planner_options: Mapping[str, Any] | None = None, max_steps: int = 600,
+              figures: bool = True) -> dict:
     """Learn ``problem`` with ``seed``, run its tasks and write the report.
 
     Parameters
@@ -38,6 +39,8 @@ def reproduce(problem: str | Problem, *, seed: int = 0, runs: int | None = None,
     seed : seeds the world and the exploration.
     runs : independent explorations learned together (:func:`pss_opt.learn`); default the
         problem file's ``schedule.runs``; 1 explores as much as the paper.
+    n_jobs : processes exploring the runs at once (:func:`pss_opt.learn`); the report
+        does not depend on it, but for its timings.
     out_dir : the report goes to ``out_dir/<problem name>/report.json``.
     planner_options : keyword options of :class:`~pss_opt.plan.Planner`; default
         :data:`PLANNER_OPTIONS`.
@@ -60,7 +63,7 @@ def reproduce(problem: str | Problem, *, seed: int = 0, runs: int | None = None,
     out = Path(out_dir) / problem.name  # first: a folder it cannot make fails before learning
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    schema = learn(problem, seed=seed, runs=runs, progress=False)
+    schema = learn(problem, seed=seed, runs=runs, n_jobs=n_jobs, progress=False)
     learn_s = time.perf_counter() - start
     kinematics = validate.kinematics(schema, problem)
     options = dict(PLANNER_OPTIONS if planner_options is None else planner_options)

@@ -27,7 +27,11 @@ def test_show_one_to_a_file(tmp_path):
                                         (["learn", "case2", "--runs", "0"],
                                          "runs must be an integer >= 1"),
                                         (["validate-kinematics", "case2", "--runs", "0"],
-                                         "runs must be an integer >= 1")])
+                                         "runs must be an integer >= 1"),
+                                        (["learn", "case2", "--jobs", "0"],
+                                         "n_jobs must be a non-zero integer"),
+                                        (["reproduce", "case2", "-j", "0", "--out", "/tmp"],
+                                         "n_jobs must be a non-zero integer")])
 def test_user_errors_print_one_line_and_exit_2(argv, words):
     proc = subprocess.run([sys.executable, "-m", "pss_opt.cli", *argv], capture_output=True,
                           text=True, timeout=120)
@@ -47,7 +51,7 @@ def test_reproduce_passes_runs_on(tmp_path):
 
 def test_learn_then_validate_kinematics_from_the_saved_schema(tmp_path, capsys):
     out = tmp_path / "case2.schema"
-    assert main(["learn", "case2", "--out", str(out), "--quiet"]) == 0
+    assert main(["learn", "case2", "--out", str(out), "--quiet", "--jobs", "2"]) == 0
     assert "wrote" in capsys.readouterr().out and out.stat().st_size > 10_000
     assert main(["validate-kinematics", "case2", "--schema", str(out), "-n", "200"]) == 0
     text = capsys.readouterr().out

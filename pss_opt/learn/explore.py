@@ -80,7 +80,6 @@ Everything here sees only θ, Δθ and **y** as arrays; the joint limits are the
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,18 +105,13 @@ def schedule_samples(schedule) -> int:
 
 
 class Recorder:
-    """Steps the world and records the exploration log (with a progress bar over the
-    ``total`` samples expected, :func:`schedule_samples`; resets are samples too)."""
+    """Steps the world and records one run's exploration log, advancing a progress
+    ``bar`` (a tqdm-like object, or None) by one per sample; resets are samples too."""
 
-    def __init__(self, world, *, total: int, progress: bool = True):
+    def __init__(self, world, *, bar=None):
         self.world = world
         self._rows: dict[str, list] = {k: [] for k in ("theta", "action", "y", "starts", "stage")}
-        self._runs: list[ExplorationLog] = []
-        self._bar = None
-        if progress and sys.stderr.isatty():
-            from tqdm.auto import tqdm
-
-            self._bar = tqdm(total=total, desc="exploring", unit="sample", leave=False)
+        self._bar = bar
 
     def _record(self, theta, action, y, start: bool, stage: int) -> np.ndarray:
         for key, value in (("theta", theta), ("action", action), ("y", y), ("starts", start),
@@ -152,25 +146,9 @@ class Recorder:
         return np.array(self._rows["y"][-n:])
 
     def log(self) -> ExplorationLog:
-        """The log of the current run (what its exploration may learn from)."""
+        """The log recorded so far (what this run's exploration may learn from)."""
         return ExplorationLog(*(np.array(self._rows[k]) for k in
                                 ("theta", "action", "y", "starts", "stage")))
-
-    def next_run(self) -> None:
-        """Start another, independent run: later :meth:`log` calls see only its samples."""
-        self._runs.append(self.log())
-        self._rows = {k: [] for k in self._rows}
-
-    def logs(self) -> ExplorationLog:
-        """Every run's log, one after the other."""
-        out = self.log()
-        for earlier in reversed(self._runs):
-            out = earlier.concat(out)
-        return out
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
 
 
 def babble(rec: Recorder, *, steps: int, reset_interval: int, stage: int,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import sys
 import time
 import warnings
 
@@ -14,11 +16,11 @@ from .modes import find_modes
 from .motion_map import MotionMap
 from .schema import BodySchema, GroupMap
 
-__all__ = ["learn", "fit_schema"]
+__all__ = ["learn", "explore_run", "fit_schema"]
 
 
-def learn(problem, *, seed: int = 0, runs: int | None = None, progress: bool = True
-          ) -> BodySchema:
+def learn(problem, *, seed: int = 0, runs: int | None = None, n_jobs: int = 1,
+          progress: bool = True) -> BodySchema:
     """Explore ``problem``'s world with its schedule and learn a :class:`BodySchema`.
 
     Parameters
@@ -27,8 +29,10 @@ def learn(problem, *, seed: int = 0, runs: int | None = None, progress: bool = T
         ``runs`` and ``make_world`` are used.
     seed : seeds the world (observation permutation, start poses, noise) and exploration.
     runs : independent explorations of the one world, each the whole schedule from its
-        first stage and aiming only from its own samples (the world's start poses and
-        noise draw on, so runs differ there too); the schema is fitted on all of them.
+        first stage and aiming only from its own samples; the schema is fitted on all of
+        them. Run r > 0 draws the world's start poses and noise from the streams
+        (seed, r) and explores with the stream [seed, 7, r] (run 0: the world's own seed
+        and [seed, 7]), so the runs are independent of each other and of ``n_jobs``.
         Default: the problem file's ``schedule.runs`` (4 for the paper's three settings;
         1 is the paper's own step count). What one run touches depends on its own
         babbling, whose contacts its later stages replay, so several runs see more of
@@ -37,37 +41,76 @@ def learn(problem, *, seed: int = 0, runs: int | None = None, progress: bool = T
         tool 0.913 with one run, 0.954 with 4 runs; tool -> ball 0.920, 0.950; ball
         regions 0.803, 0.965 of the other seeds' ball positions; both tasks reached on
         12 and 18 of the 20 seed-tasks.
-    progress : show a progress bar over exploration steps (only on a terminal).
+    n_jobs : processes exploring the runs at once (joblib; -1: one per CPU), each with
+        one BLAS thread. The schema does not depend on it.
+    progress : show a progress bar over exploration steps (only on a terminal; with
+        ``n_jobs`` > 1 it advances as each run finishes).
     """
     runs = problem.runs if runs is None else runs
     if isinstance(runs, bool) or not isinstance(runs, int | np.integer) or runs < 1:
         raise InvalidInputError(f"runs must be an integer >= 1 (independent explorations "
                                 f"of the schedule), got {runs!r}")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int | np.integer) or n_jobs == 0:
+        raise InvalidInputError(f"n_jobs must be a non-zero integer (processes exploring "
+                                f"runs at once; -1: one per CPU), got {n_jobs!r}")
     start = time.perf_counter()
-    world = problem.make_world(seed=seed)
-    lower, upper = np.asarray(world.arm.lower), np.asarray(world.arm.upper)
-    rec = Recorder(world, total=runs * schedule_samples(problem.schedule), progress=progress)
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=runs * schedule_samples(problem.schedule), desc="exploring",
+                   unit="sample", leave=False)
     try:
-        for run in range(runs):
-            if run:
-                rec.next_run()
-            rng = np.random.default_rng([seed, 7] if run == 0 else [seed, 7, run])
-            for index, stage in enumerate(problem.schedule):
-                if stage.kind == "babble":
-                    babble(rec, steps=stage.steps, reset_interval=stage.reset_interval,
-                           stage=index, rng=rng, lower=lower, upper=upper,
-                           max_step=world.max_step)
-                else:
-                    explore(rec, steps=stage.steps, reset_interval=stage.reset_interval,
-                            depth=stage.depth, stage=index, rng=rng, lower=lower,
-                            upper=upper, max_step=world.max_step)
+        if n_jobs == 1 or runs == 1:
+            logs = [explore_run(problem, seed=seed, run=run, bar=bar) for run in range(runs)]
+        else:
+            from joblib import Parallel, delayed
+
+            logs = []
+            for log in Parallel(n_jobs=int(n_jobs), return_as="generator")(
+                    delayed(explore_run)(problem, seed=seed, run=run) for run in range(runs)):
+                logs.append(log)
+                if bar is not None:
+                    bar.update(len(log))
     finally:
-        rec.close()
+        if bar is not None:
+            bar.close()
     explored = time.perf_counter()
-    schema = fit_schema(rec.logs(), seed=seed)
+    schema = fit_schema(functools.reduce(ExplorationLog.concat, logs), seed=seed)
     info = dict(schema.info, runs=runs, explore_s=explored - start,
                 fit_s=time.perf_counter() - explored)
     return BodySchema(**{**schema.__dict__, "info": info})
+
+
+def explore_run(problem, *, seed: int = 0, run: int = 0, bar=None) -> ExplorationLog:
+    """Run ``problem``'s schedule once on its world: run ``run`` of :func:`learn`'s
+    ``seed`` (the streams there), advancing a progress ``bar`` per sample if given.
+
+    BLAS has one thread meanwhile (the steps' small fits gain nothing from more), so runs
+    explored side by side do not oversubscribe the cores and any ``n_jobs`` gives the
+    same log."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _explore(problem, seed, run, bar)
+
+
+def _explore(problem, seed: int, run: int, bar) -> ExplorationLog:
+    world = problem.make_world(seed=seed)
+    if run:
+        world.reset(seed=(int(seed), int(run)))
+    lower, upper = np.asarray(world.arm.lower), np.asarray(world.arm.upper)
+    rng = np.random.default_rng([seed, 7] if run == 0 else [seed, 7, run])
+    rec = Recorder(world, bar=bar)
+    for index, stage in enumerate(problem.schedule):
+        if stage.kind == "babble":
+            babble(rec, steps=stage.steps, reset_interval=stage.reset_interval, stage=index,
+                   rng=rng, lower=lower, upper=upper, max_step=world.max_step)
+        else:
+            explore(rec, steps=stage.steps, reset_interval=stage.reset_interval,
+                    depth=stage.depth, stage=index, rng=rng, lower=lower, upper=upper,
+                    max_step=world.max_step)
+    return rec.log()
 
 
 def fit_schema(log: ExplorationLog, *, seed: int = 0) -> BodySchema:

@@ -87,11 +87,17 @@ class World:
     def max_step(self) -> float:
         return self.problem.arm.max_step
 
-    def reset(self, *, seed: int | None = None, theta=None) -> np.ndarray:
-        """Put arm and objects at their start (object starts drawn from their ranges)."""
+    def reset(self, *, seed: int | tuple[int, ...] | None = None, theta=None) -> np.ndarray:
+        """Put arm and objects at their start (object starts drawn from their ranges).
+
+        ``seed`` restarts the start-pose and noise streams, [*seed, 1] and [*seed, 2]: an
+        int, or a tuple of ints for a family of independent streams (``pss.learn`` gives
+        run r > 0 of a seed the streams (seed, r), so runs can explore in parallel).
+        """
         if seed is not None:
-            self._start_rng = np.random.default_rng([int(seed), 1])
-            self._noise_rng = np.random.default_rng([int(seed), 2])
+            key = self._seed_key(seed)
+            self._start_rng = np.random.default_rng([*key, 1])
+            self._noise_rng = np.random.default_rng([*key, 2])
         theta = self.problem.arm.theta0 if theta is None else theta
         self._theta = self.arm.clip(self._check(theta, "theta"))
         self._attached: tuple[Body, np.ndarray] | None = None
@@ -102,6 +108,15 @@ class World:
             body.set_pose(pose)
         self._hand.set_pose([*self.arm.hand(self._theta), 0.0])
         return self.observe()
+
+    @staticmethod
+    def _seed_key(seed) -> list[int]:
+        key = list(seed) if isinstance(seed, tuple | list) else [seed]
+        if not key or not all(isinstance(k, int | np.integer) and not isinstance(k, bool)
+                              and k >= 0 for k in key):
+            raise InvalidInputError(f"seed must be a non-negative int or a tuple of them, "
+                                    f"got {seed!r}")
+        return [int(k) for k in key]
 
     def step(self, dtheta) -> np.ndarray:
         """Apply ``u = Δθ`` (clipped to ``max_step`` and the joint limits) and resolve contacts."""

@@ -108,6 +108,54 @@ def test_runs_explore_independently_and_are_learned_together(monkeypatch):
     np.testing.assert_array_equal(again.log.y, two.log.y)
 
 
+def test_runs_explored_side_by_side_give_the_same_schema():
+    """``n_jobs``: the runs explore in processes, each from its own streams (run r > 0:
+    the world's (seed, r)), so the log and schema are those of one process."""
+    from pss_opt.learn import explore_run
+
+    problem = pss.load_problem("case1")
+    short = replace(problem, schedule=tuple(replace(s, steps=300) for s in problem.schedule))
+    one = pss.learn(short, seed=2, runs=3, progress=False)
+    two = pss.learn(short, seed=2, runs=3, n_jobs=2, progress=False)
+    runs = [explore_run(short, seed=2, run=r) for r in range(3)]
+    for field in ("y", "theta", "action", "starts", "stage"):
+        np.testing.assert_array_equal(getattr(two.log, field), getattr(one.log, field))
+        np.testing.assert_array_equal(np.concatenate([getattr(r, field) for r in runs]),
+                                      getattr(one.log, field))
+    world = short.make_world(seed=2)
+    for r in (1, 2):  # as make_world(seed=) draws one start, the run's episodes the next
+        world.reset(seed=(2, r))
+        np.testing.assert_array_equal(runs[r].y[0], world.reset())
+    assert not np.array_equal(runs[1].y[0], runs[2].y[0])  # the box starts elsewhere
+    assert two.modes.groups == one.modes.groups and two.modes.modes == one.modes.modes
+    assert len(two.boundaries) == len(one.boundaries) >= 2
+    for a, b in zip(one.boundaries, two.boundaries):
+        x = one.log.y[:, list(a.x_idx)]
+        np.testing.assert_array_equal(b.value(x), a.value(x))
+
+
+def test_a_function_calling_pss_learn_reaches_joblib_workers():
+    """A user's sweep ``Parallel()(delayed(f)(seed) ...)`` pickles ``f`` with cloudpickle,
+    and with it the module ``pss.learn`` (also a function): by name, as plain modules."""
+    import pickle
+
+    import cloudpickle  # joblib's own dependency
+    from joblib import Parallel, delayed
+
+    def steps(seed):
+        return pss.learn is not None and pss.learn.__name__ == "pss_opt.learn" and seed
+
+    assert cloudpickle.loads(cloudpickle.dumps(steps))(3) == 3
+    assert pickle.loads(pickle.dumps(pss.learn)) is pss.learn
+    assert Parallel(n_jobs=2)(delayed(steps)(s) for s in (1, 2)) == [1, 2]
+
+
+@pytest.mark.parametrize("n_jobs", [0, 1.5, True, "2"])
+def test_n_jobs_must_be_a_non_zero_integer(n_jobs):
+    with pytest.raises(pss.PssError, match="n_jobs must be a non-zero integer"):
+        pss.learn(pss.load_problem("case2"), n_jobs=n_jobs, progress=False)
+
+
 def test_runs_default_to_the_problem_files():
     """``pss.learn`` without ``runs`` runs the schedule as often as ``schedule.runs`` says."""
     problem = pss.load_problem("case2")
@@ -150,10 +198,11 @@ def test_replays_never_stop_following(hits, chance):
     assert _replay_chance(hits) == pytest.approx(chance)
 
 
-@pytest.mark.parametrize("terminal,progress,shown", [(True, True, True), (True, False, False),
-                                                     (False, True, False)])
+@pytest.mark.parametrize("terminal,progress,shown,n_jobs", [
+    (True, True, True, 1), (True, True, True, 2), (True, False, False, 1),
+    (False, True, False, 1)])
 def test_progress_bar_only_on_a_terminal_and_it_ends_full(monkeypatch, terminal, progress,
-                                                          shown):
+                                                          shown, n_jobs):
     import sys
 
     import tqdm.auto
@@ -175,7 +224,7 @@ def test_progress_bar_only_on_a_terminal_and_it_ends_full(monkeypatch, terminal,
     monkeypatch.setattr(sys.stderr, "isatty", lambda: terminal, raising=False)
     problem = pss.load_problem("case1")
     problem = replace(problem, schedule=tuple(replace(s, steps=250) for s in problem.schedule))
-    schema = pss.learn(problem, seed=0, runs=2, progress=progress)
+    schema = pss.learn(problem, seed=0, runs=2, n_jobs=n_jobs, progress=progress)
     assert len(bars) == shown
     if shown:  # one bar over both runs, full at the end: every recorded sample
         (bar,) = bars

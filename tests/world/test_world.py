@@ -268,6 +268,27 @@ def test_noise_is_seeded_and_gaussian(problems):
     assert 0.5e-3 < resid.std() < 1.5e-3
 
 
+def test_reset_seeds_a_family_of_streams(problems):
+    """``reset(seed=(s, r))``: start poses and noise from streams of their own (what
+    ``pss.learn`` gives its run r), the same on every call; ``(s,)`` is ``s``."""
+    from dataclasses import replace
+
+    world = replace(problems["case1"], noise=1e-3).make_world(seed=0)
+    a, box = world.reset(seed=(3, 1)), world.object_pose("box")  # box start: a range
+    np.testing.assert_array_equal(a, world.reset(seed=(3, 1)))
+    np.testing.assert_array_equal(world.object_pose("box"), box)
+    np.testing.assert_array_equal(world.reset(seed=3), world.reset(seed=(3,)))
+    for seed in (3, (3, 2), (1, 3)):
+        assert not np.array_equal(a, world.reset(seed=seed))
+        assert world.object_pose("box")[0] != box[0]
+
+
+@pytest.mark.parametrize("seed", [-1, (1, -2), (), 1.5, True, "3", (1, True), [None]])
+def test_reset_rejects_bad_seeds(problems, seed):
+    with pytest.raises(pss.PssError, match="seed must be a non-negative int or a tuple"):
+        problems["case2"].make_world(seed=0).reset(seed=seed)
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_permutation_changes_with_seed_and_names_follow_it(problems, case):
     prob = problems[case]
