@@ -867,22 +867,23 @@ class ModeBoundary:
             return curve
         return replace(curve, nodes=curve.nodes + move, fixed=y_l)
 
-    def parameter(self, y_k, y_l) -> np.ndarray | float:
-        """Boundary parameter s of the contact position y^(k) (n, dim k) or (dim k,) at y^(ℓ)."""
+    def parameter(self, y_k, y_l, level: int | None = None) -> np.ndarray | float:
+        """Boundary parameter s of the contact position y^(k) (n, dim k) or (dim k,) at y^(ℓ)
+        on the curve of the level nearest y^(ℓ) (or of index ``level``, carried there)."""
         y_k = as_finite_array(y_k, "y_k")
         if y_k.ndim not in (1, 2) or y_k.shape[-1] != len(self.cause_idx):
             raise InvalidInputError(f"y_k must have shape (n, {len(self.cause_idx)}) or "
                                     f"({len(self.cause_idx)},), got {y_k.shape}")
-        return self.curve_for(y_l).nearest_parameter(y_k)
+        return self.curve_for(y_l, level).nearest_parameter(y_k)
 
     def s_range(self, y_l) -> tuple[float, float]:
         """The parameter range (0, s_max) of the curve of the level nearest ``y_l``."""
         return 0.0, float(self.curve_for(y_l).s_max)
 
-    def point(self, s, y_l) -> np.ndarray:
-        """z_ij(s) on the curve of the level nearest to y^(ℓ), carried to y^(ℓ)
-        (:meth:`curve_for`): the planner's subgoal."""
-        return self.curve_for(y_l).z(s)
+    def point(self, s, y_l, level: int | None = None) -> np.ndarray:
+        """z_ij(s) on the curve of the level nearest to y^(ℓ) (or of index ``level``),
+        carried to y^(ℓ) (:meth:`curve_for`): the planner's subgoal."""
+        return self.curve_for(y_l, level).z(s)
 
 
 # --------------------------------------------------------------------------- fitting

@@ -19,7 +19,10 @@ Boundaries are used through a small protocol (the learned ``ModeBoundary`` satis
 attributes ``source``, ``target`` (modes i, j), ``cause_idx``, ``effect_idx`` (indices into
 **y** of y^(k), y^(ℓ)), ``levels`` (n_levels, dim ℓ), the y_(b) of Eq. 3.32, and a method
 ``parameter(y_k, y_l) -> float`` (the s of a contact at y^(k) with the effect at y^(ℓ)). An
-optional ``s_range(y_l) -> (s_min, s_max)`` gives the range of s discretised at a level.
+optional ``s_range(y_l) -> (s_min, s_max)`` gives the range of s discretised at a level,
+and an optional ``point(s, y_l, level=None)`` the curve's z_ij(s) at y^(ℓ) (of level index
+``level``, or the nearest level's); a boundary with ``point`` takes ``level=`` in
+``parameter`` too.
 
 Decisions where the paper is silent:
 
@@ -30,6 +33,14 @@ Decisions where the paper is silent:
 - The mode an episode starts in forms a sequence of length one with an empty g_τ (for the
   hand: its workspace). It has no boundary parameter to interpolate over, so the ellipsoid
   method uses its raw region.
+- Eq. 3.32's level must have a curve that passes where the contact happened: when the
+  cause lies farther than ``curve_distance`` from z_ij(s) of the nearest level
+  (boundaries with ``point``), the contact takes the level whose curve, carried to the
+  contact's y^(ℓ), passes nearest it. A level's curve covers the parts of the body touched
+  at that level, and the s of a contact elsewhere names another part. Case 1 seed 6 (four
+  runs) fitted one level's curve to the box's left face alone; a push on the right face,
+  0.49 from it (0.12 from another level's curve), took an s on the left face, and the
+  push-box task (box to the left) was aimed at the left face and never touched the box.
 - A contact's s is taken at the midpoint of the cause's configurations just before and
   just after the transition, with the effect where it was just before (it had not moved
   yet); that position of the effect is the y^(ℓ) of Eq. 3.32.
@@ -559,7 +570,7 @@ class _Contact(NamedTuple):
 
 def fit_reachable(log: ExplorationLog, modes: ModeStructure, boundaries: Sequence[Any], *,
                   radius: float = 0.05, n_s: int = 8, min_samples: int = 5,
-                  regularize: float | None = 0.1,
+                  regularize: float | None = 0.1, curve_distance: float | None = 0.1,
                   ellipsoid_solver: str = "clarabel") -> ReachableRegions:
     """Learn the reachable regions of every body from an exploration log (section 3.6).
 
@@ -583,6 +594,10 @@ def fit_reachable(log: ExplorationLog, modes: ModeStructure, boundaries: Sequenc
     regularize : float or None
         Relative thickness given to ellipsoids of databases spanning fewer dimensions than
         their body (see :func:`~pss_opt.opt.min_volume_ellipsoid`); None raises instead.
+    curve_distance : float or None
+        In the units of **y**: a contact farther than this from the nearest level's
+        z_ij(s) takes the level whose curve passes nearest it (module notes); None:
+        always the nearest level (Eq. 3.32 alone).
     ellipsoid_solver : str
         Solver of the minimum-volume ellipsoids (``available_solvers("ellipsoid")``).
 
@@ -602,6 +617,11 @@ def fit_reachable(log: ExplorationLog, modes: ModeStructure, boundaries: Sequenc
     if regularize is not None and not (isinstance(regularize, int | float | np.floating)
                                        and 0 < regularize <= 1):
         raise InvalidInputError(f"regularize must be None or in (0, 1], got {regularize!r}")
+    if curve_distance is not None and not (
+            isinstance(curve_distance, int | float | np.floating)
+            and not isinstance(curve_distance, bool) and curve_distance > 0):
+        raise InvalidInputError(f"curve_distance must be None or a positive number (units "
+                                f"of y), got {curve_distance!r}")
     if not (isinstance(n_s, int | np.integer) and n_s >= 1):
         raise InvalidInputError(f"n_s must be a positive integer, got {n_s!r}")
     if not (isinstance(min_samples, int | np.integer) and min_samples >= 2):
@@ -610,14 +630,15 @@ def fit_reachable(log: ExplorationLog, modes: ModeStructure, boundaries: Sequenc
     get_backend("ellipsoid", ellipsoid_solver)  # an unknown solver fails before any work
 
     by_pair = _index_boundaries(boundaries, modes, Y.shape[1])
-    bins, contacts = _discretise(Y, modes, by_pair, int(n_s))
+    bins, contacts, relevelled = _discretise(Y, modes, by_pair, int(n_s), curve_distance)
     segments, skipped = _sequences(modes, starts, contacts)
     databases = _databases(Y, modes, segments, bins, float(radius))
     families = _families(databases, bins, int(min_samples), regularize, ellipsoid_solver)
     info = {"seconds": time.perf_counter() - start,
             "n_samples": int(sum(len(d.points) for d in databases)),
             "n_observed": int(sum(d.n_observed for d in databases)),
-            "n_ellipsoids": int(sum(len(f.ellipsoids) for f in families))}
+            "n_ellipsoids": int(sum(len(f.ellipsoids) for f in families)),
+            "relevelled": relevelled}
     return ReachableRegions(int(Y.shape[1]), tuple(tuple(g) for g in modes.groups),
                             tuple(tuple(m) for m in modes.modes), float(radius),
                             int(min_samples), tuple(bins[p] for p in sorted(bins)),
@@ -651,11 +672,12 @@ def _index_boundaries(boundaries, modes: ModeStructure, n_obs: int) -> dict:
     return by_pair
 
 
-def _discretise(Y, modes: ModeStructure, by_pair, n_s: int):
-    """BoundaryBins per boundary and the level, bin and s of every transition across one."""
+def _discretise(Y, modes: ModeStructure, by_pair, n_s: int, curve_distance: float | None):
+    """BoundaryBins per boundary, the level, bin and s of every transition across one, and
+    how many took a level other than the nearest (module notes)."""
     t_all = np.array([tr.t for tr in modes.transitions], dtype=int)
     pair_all = [(tr.source, tr.target) for tr in modes.transitions]
-    bins, contacts = {}, {}
+    bins, contacts, relevelled = {}, {}, 0
     for pair, (bd, cause, effect, levels) in by_pair.items():
         t = t_all[np.array([p == pair for p in pair_all], dtype=bool)]
         y_k = 0.5 * (Y[t - 1][:, list(cause)] + Y[t][:, list(cause)])
@@ -666,6 +688,13 @@ def _discretise(Y, modes: ModeStructure, by_pair, n_s: int):
             raise InvalidInputError(f"boundary {pair[0]} -> {pair[1]}: parameter() returned "
                                     f"a non-finite s")
         level = _nearest_level(levels, y_l)
+        if curve_distance is not None and hasattr(bd, "point") and len(levels) > 1:
+            for n in range(len(t)):
+                if _gap(bd, y_k[n], y_l[n], int(level[n]))[0] > curve_distance:
+                    gaps = [_gap(bd, y_k[n], y_l[n], b) for b in range(len(levels))]
+                    best = int(np.argmin([g for g, _ in gaps]))
+                    if best != level[n]:
+                        level[n], s[n], relevelled = best, gaps[best][1], relevelled + 1
         s_range = np.full((len(levels), 2), np.nan)
         s_range_of = getattr(bd, "s_range", None)
         for b in np.unique(level):
@@ -678,7 +707,13 @@ def _discretise(Y, modes: ModeStructure, by_pair, n_s: int):
         contacts.update({int(tt): _Contact(int(tt), int(bb), int(aa), float(ss))
                          for tt, bb, aa, ss in zip(t, level, grid.bin(level, s), s,
                                                    strict=True)})
-    return bins, contacts
+    return bins, contacts, relevelled
+
+
+def _gap(bd, y_k: np.ndarray, y_l: np.ndarray, level: int) -> tuple[float, float]:
+    """(distance, s): the contact y^(k) at y^(ℓ) against the curve of ``level``."""
+    s = float(bd.parameter(y_k, y_l, level=level))
+    return float(np.linalg.norm(np.asarray(bd.point(s, y_l, level=level), float) - y_k)), s
 
 
 def _sequences(modes: ModeStructure, starts: np.ndarray, contacts):

@@ -43,8 +43,20 @@ class FakeBoundary:
     def parameter(self, y_k, y_l) -> float:
         return float(self.param(np.asarray(y_k), np.asarray(y_l)))
 
-    def point(self, s, y_l):  # z_ij(s): not needed by the reachable regions
-        raise NotImplementedError
+
+@dataclass(frozen=True, eq=False)
+class CurvedBoundary(FakeBoundary):
+    """With the protocol's optional z_ij(s) at y^(ℓ) of a level (None: the nearest)."""
+
+    curve: Callable[[float, int], np.ndarray] | None = None
+
+    def parameter(self, y_k, y_l, level=None) -> float:
+        return super().parameter(y_k, y_l)
+
+    def point(self, s, y_l, level=None):
+        if level is None:
+            level = int(np.argmin(np.linalg.norm(self.levels - np.asarray(y_l), axis=1)))
+        return np.asarray(self.curve(s, level), float)
 
 
 # ---------------------------------------------------------------------------------------
@@ -268,6 +280,38 @@ def test_sequences_are_memorised_only_while_the_chain_grows():
             pts = regions.databases[index].points[:, 0]
             assert ell.dim == 1 and ell.center[0] == pytest.approx(0.5 * (pts.min() + pts.max()))
             assert 1 / np.sqrt(ell.shape[0, 0]) == pytest.approx(0.5 * np.ptp(pts))
+
+
+def test_a_contact_off_its_levels_curve_takes_the_level_whose_curve_passes_nearest():
+    """Eq. 3.32 with ``curve_distance``: a contact farther than that from z_ij(s) of the
+    nearest level (its curve covers another part of the body) is binned at the level whose
+    curve passes nearest it; None: the nearest level always."""
+    # level 0 (body at the origin) was touched along y = 1, level 1 (x = 1) along y = 1.3
+    boundary = CurvedBoundary(0, 1, 0, 1, (0, 1), (2, 3), np.array([[0.0, 0.0], [1.0, 0.0]]),
+                              lambda y_k, y_l: y_k[0],
+                              lambda s, level: np.array([s, (1.0, 1.3)[level]]))
+    on = push_episode(0.5, [[0.1, 0.0], [0.2, 0.0]])  # touches at [0.5, 1.0]: on level 0's
+    off = [(0, [0.5, 5.0, 0.0, 0.0]), (0, [0.5, 1.3, 0.0, 0.0]),  # at [0.5, 1.3]: 0.3 off it
+           (1, [0.5, 1.3, -0.1, 0.0]), (1, [0.5, 1.3, -0.2, 0.0])]
+    log, modes = synthetic([on, off], **PLANAR)
+
+    def pushed(regions):
+        return {d.levels: d for d in regions.databases if d.sequence == (0, 1)}
+
+    regions = fit_reachable(log, modes, [boundary], radius=0.01, n_s=1, min_samples=2)
+    moved = pushed(regions)
+    assert regions.info["relevelled"] == 1
+    np.testing.assert_allclose(moved[(0,)].points, [[0.1, 0.0], [0.2, 0.0]])
+    np.testing.assert_allclose(moved[(1,)].points, [[-0.1, 0.0], [-0.2, 0.0]])
+    assert moved[(1,)].s == pytest.approx([0.5]) and moved[(1,)].n_contacts == 1
+    for distance in (None, 0.5):
+        regions = fit_reachable(log, modes, [boundary], radius=0.01, n_s=1, min_samples=2,
+                                curve_distance=distance)
+        (nearest,) = pushed(regions).values()
+        assert nearest.levels == (0,) and nearest.n_contacts == 2
+        assert regions.info["relevelled"] == 0
+    with pytest.raises(InvalidInputError, match="curve_distance must be None or a positive"):
+        fit_reachable(log, modes, [boundary], curve_distance=0.0)
 
 
 def test_start_configuration_orders_candidates():
