@@ -9,6 +9,9 @@ fit that follows runs in the calling process either way.
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_scale.py [cases] [n_jobs]
 
 e.g. ``bench_scale.py case3 2`` (default: the three cases, 2 processes).
+
+Measured (``case3 2``, two cores): 194.2 s in one process, 115.0 s with ``n_jobs=2``
+(×1.69; exploration 148.6 s → 70.6 s), the same log.
 """
 
 from __future__ import annotations

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import warnings
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,7 +19,7 @@ from pss_opt.learn.boundary import (
 from pss_opt.learn.explore import Recorder
 from pss_opt.learn.explore import babble as explore_babble
 from pss_opt.learn.modes import find_modes
-from tests.helpers import TRUE_CHAINS, group_of, learned_schema, named_chains, tip_positions
+from tests.helpers import group_of, learned_schema, tip_positions
 
 # Babbling steps per case: enough contacts for every boundary (case 3's tool -> ball is
 # the rarest, ~2 onsets per 1000 steps).
@@ -390,24 +389,10 @@ def test_model_selection_and_the_papers_kernel():
     np.testing.assert_array_equal(fixed.levels, auto.levels)
 
 
-def full_schema(case: str, seed: int = 0, babbling: int = 1):
+def full_schema(case: str, seed: int = 0):
     """``pss.learn`` with one run of the problem file's stages (the paper's schedule; the
-    files ask for four runs, :func:`four_runs`), its babbling stages ``babbling`` times as
-    long."""
-    return _full_schema(case, seed, babbling)
-
-
-@functools.cache
-def _full_schema(case: str, seed: int, babbling: int):
-    if babbling == 1:
-        return learned_schema(case, seed, runs=1)
-    problem = pss.load_problem(case)
-    problem = replace(problem, schedule=tuple(
-        replace(stage, steps=stage.steps * babbling) if stage.kind == "babble" else stage
-        for stage in problem.schedule))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return pss.learn(problem, seed=seed, runs=1, progress=False)
+    files ask for four runs, test_schedule.py)."""
+    return learned_schema(case, seed, runs=1)
 
 
 def case3_schema(seed: int = 0):
@@ -505,15 +490,15 @@ def test_case3_hand_tool_curve_lies_on_the_l():
 
 
 def schedule_held_out(case: str, b, test_seed: int, train_seed: int = 0, *,
-                      onsets: bool = False, babbling: int = 1) -> np.ndarray:
+                      onsets: bool = False) -> np.ndarray:
     """Which of another seed's samples (before, then after) ``b`` classifies right: the
-    B_ij of the boundary between the same bodies learned on ``test_seed`` (full schedule,
-    ``babbling`` as in :func:`full_schema`), or with ``onsets`` only its onsets (the
+    B_ij of the boundary between the same bodies learned on ``test_seed`` (one run of the
+    full schedule, :func:`full_schema`), or with ``onsets`` only its onsets (the
     paper's B_ij, Eq. 3.8)."""
     problem = pss.load_problem(case)
     train, test = problem.make_world(seed=train_seed), problem.make_world(seed=test_seed)
     key = names(train, b.cause_idx), names(train, b.effect_idx)
-    schema = full_schema(case, test_seed, babbling)
+    schema = full_schema(case, test_seed)
     (other,) = [o for o in schema.boundaries
                 if (names(test, o.cause_idx), names(test, o.effect_idx)) == key]
     test_x = [test.observation_names[a] for a in other.x_idx]
@@ -602,103 +587,9 @@ def test_case1_hand_box_reaches_the_target_on_the_full_schedule():
         assert schedule_held_out("case1", b, seed, onsets=True).mean() >= MIN_ACCURACY
 
 
-def four_runs(case: str, seed: int = 0):
-    """``seed`` learned with the problem file's schedule, what a user gets: four
-    independent runs of the paper's stages (``schedule.runs = 4``)."""
-    assert pss.load_problem(case).runs == 4
-    return learned_schema(case, seed)
-
-
-TRAIN_SEEDS = (0, 1)  # the problem files' schedule is tested trained on these
-
-
 def others(seed: int) -> tuple[int, ...]:
     """The held-out seeds for a training seed: the other seeds of 0-4 (one run each)."""
     return tuple(s for s in range(5) if s != seed)
-
-
-@pytest.mark.parametrize("train", TRAIN_SEEDS)
-@pytest.mark.parametrize("case", CASES)
-def test_four_runs_find_the_worlds_groups_and_chains(case, train):
-    """The problem files' schedule finds the true groups and exactly the true chains."""
-    schema, world = four_runs(case, train), pss.load_problem(case).make_world(seed=train)
-    assert schema.info["runs"] == 4
-    assert sorted(schema.modes.groups) == sorted(world.true_groups())
-    assert named_chains(schema, world) == TRUE_CHAINS[case]
-
-
-@pytest.mark.parametrize("train", TRAIN_SEEDS)
-def test_case1_hand_box_reaches_the_target_with_four_runs(train):
-    """What the paper's one run misses (the test above): learned from the problem file's
-    four runs, hand -> box classifies the onsets of the other seeds (one run each) with
-    >= 95 % accuracy on the mean, each >= 0.93. Measured, seed 0 on 1-4: 1.000, 0.939,
-    0.963, 0.979; seed 1 on 0, 2-4: 0.968, 0.955, 0.963, 1.000 (bench_boundaries.py 10
-    case1: every pair of seeds 0-9, mean 0.970, worst pair 0.900, per training seed
-    0.956-0.980). Its curves' nodes lie within 0.02 of the box, over its top too (one run:
-    up to 0.086 there, seed 2)."""
-    world = pss.load_problem("case1").make_world(seed=train)
-    (b,) = [b for b in four_runs("case1", train).boundaries
-            if names(world, b.cause_idx) == ("hand.x", "hand.y")]
-    correct = [schedule_held_out("case1", b, s, train, onsets=True).mean()
-               for s in others(train)]
-    assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.93, correct
-    hand = columns(world, b, ("hand.x", "hand.y"))
-    assert len(b.curves) >= 3
-    # measured: max 0.015 (seed 1 0.007; seeds 0-9: 0.0056-0.017)
-    for curve in b.curves:
-        d = box_distance(curve.nodes[:, hand], curve.fixed)
-        assert np.abs(d).max() < 0.02, (curve.fixed, np.round(d, 3))
-
-
-@pytest.mark.parametrize("train", TRAIN_SEEDS)
-def test_case1_box_ball_reaches_the_target_with_four_runs(train):
-    """Box -> ball learned from four runs on each other seed's onsets, and its curve a
-    point 0.3 (the box's half width plus the ball's radius) from the ball."""
-    world = pss.load_problem("case1").make_world(seed=train)
-    (b,) = [b for b in four_runs("case1", train).boundaries
-            if names(world, b.cause_idx) == ("box.x",)]
-    for seed in others(train):  # measured 1.000 on every pair
-        correct = schedule_held_out("case1", b, seed, train, onsets=True)
-        assert len(correct) >= 10 and correct.mean() >= MIN_ACCURACY, (seed, correct.mean())
-    ball = columns(world, b, ("ball.x",))[0] - 1
-    for curve in b.curves:
-        np.testing.assert_allclose(curve.fixed[ball] - curve.nodes[:, 0], 0.3, atol=1e-3)
-
-
-@pytest.mark.parametrize("train", TRAIN_SEEDS)
-def test_case2_boundary_reaches_the_target_with_four_runs(train):
-    """Case 2's hand -> ball learned from four runs on each other seed's onsets
-    (>= 95 % on the mean, each >= 0.93), and its nodes on the contact circle."""
-    world = pss.load_problem("case2").make_world(seed=train)
-    (b,) = four_runs("case2", train).boundaries
-    # measured: seed 0 on 1-4 0.947, 0.951, 0.946, 0.982; seed 1 on 0, 2-4 0.972, 0.941,
-    # 0.938, 0.974
-    correct = [schedule_held_out("case2", b, s, train, onsets=True).mean()
-               for s in others(train)]
-    assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.93, correct
-    hand = columns(world, b, ("hand.x", "hand.y"))
-    ball = [c - 2 for c in columns(world, b, ("ball.x", "ball.y"))]
-    for curve in b.curves:  # measured: max 0.0013 (seed 1 0.0018)
-        d = np.linalg.norm(curve.nodes[:, hand] - curve.fixed[ball], axis=1) - 0.15
-        assert np.abs(d).max() < 0.02, d
-
-
-@pytest.mark.parametrize("case", ["case1", "case2"])
-def test_boundaries_reach_the_target_with_four_times_the_babbling(case):
-    """The schedule with its babbling four times as long (12,000 steps instead of the
-    paper's 3,000): every hand boundary of seed 0 classifies the onsets of each of seeds
-    1-4 (Eq. 3.8) with >= 95 % accuracy. On the paper's schedule the box's right face and
-    the ball's far side are touched a few times per seed (see the tests above)."""
-    world = pss.load_problem(case).make_world(seed=0)
-    (b,) = [b for b in full_schema(case, 0, babbling=4).boundaries
-            if names(world, b.cause_idx) == ("hand.x", "hand.y")]
-    for seed in (1, 2, 3, 4):
-        # measured: case 1 0.961, 0.974, 0.961, 0.978 (0.955, 0.959, 0.967, 0.957 with the
-        # blocked steps' twins at fixed depths); case 2 0.971, 0.973, 0.966, 0.979
-        # (bench_boundaries.py 5 caseN 2 4,1,... 1: over every pair of seeds 0-4 mean 0.965
-        # and 0.974, worst 0.939 and 0.962)
-        correct = schedule_held_out(case, b, seed, onsets=True, babbling=4)
-        assert correct.mean() >= MIN_ACCURACY, (seed, correct.mean())
 
 
 def test_line_held_body_samples_free_and_blocked_rows():
@@ -833,37 +724,6 @@ def test_case3_boundaries_reach_the_target_on_another_seeds_contacts():
         assert case3_held_out(b, 1).mean() >= MIN_ACCURACY
 
 
-@pytest.mark.parametrize("train", [
-    0, pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=(
-        "case 3 seed 1 from four runs: hand -> tool 0.901, 0.964, 0.961, 0.888 on seeds 0, "
-        "2-4 (mean 0.928; tool -> ball 0.965, nodes within 0.02): test seed 4 replays one "
-        "onset 14 times from 7 mm inside the L's inner corner, which F rounds off, and seed "
-        "0 grazes the hook's outer face 7 times (issue #4)")))])
-def test_case3_boundaries_reach_the_target_with_four_runs(train):
-    """Learned from the problem file's four independent runs of the paper's stages: each
-    boundary classifies the B_ij of each other seed (one run each) with >= 95 % accuracy
-    on the mean. One run's F misses the faces of the L its babbling never touched, which
-    the other seeds' replays touch many times; a run four times as long replays its own
-    few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The curves' nodes lie within 0.02 of
-    the L."""
-    world = pss.load_problem("case3").make_world(seed=train)
-    for b in four_runs("case3", train).boundaries:
-        # measured (the Makefile's AVX2 code), seed 0 on 1-4: hand -> tool 0.976, 0.964,
-        # 0.978, 0.904, tool -> ball 0.982, 0.964, 0.976, 0.955; every pair of seeds 0-9
-        # (four runs on one run): hand -> tool 0.954, worst pair 0.868; tool -> ball
-        # 0.950, worst pair 0.804 (0.934 and 0.579 while the rotating frame gave way to
-        # the linear one when one paired standard error worse in CV, as on seed 6). First
-        # measured on another machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954, 0.950.
-        correct = [case3_held_out(b, s, train).mean() for s in others(train)]
-        assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
-        # measured: max 0.018 and 0.011, seed 1 0.019 and 0.011 (seeds 0-9: hand -> tool
-        # within 0.02 on 8 of them, seeds 2 and 5 0.032; tool -> ball on 7, seeds 4, 6, 7
-        # 0.082, 0.086, 0.024)
-        for curve in b.curves:
-            d = l_distance(world, b, curve.nodes, curve.fixed)
-            assert np.abs(d).max() < 0.02, np.round(d, 3)
-
-
 # Reachable regions (Eq. 3.35-3.43, ellipsoids) on the positions each of seeds 1-4 (one run
 # each) took an object to where it was its chain's tip (the bodies after it in ``quiet``
 # still): issue #4 asks >= 90 %. Here, not in test_learn.py, to share this file's cached
@@ -894,8 +754,8 @@ def test_regions_hold_other_seeds_positions(case):
     """One run of the schedule: seed 0's regions hold >= 90 % of seeds 1-4's positions on
     the mean, for every object. Measured: case 1 box 1.000, 0.997, 1.000, 0.794, ball
     0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.942, 0.843,
-    0.986, 0.977 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.803,
-    worst pairs 0.713, 0.681, 0.914, 0.162)."""
+    0.986, 0.977 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.779,
+    worst pairs 0.713, 0.681, 0.914, 0.141)."""
     for body, quiet in REGION_BODIES[case]:
         inside = regions_held_out(full_schema(case, 0), case, body, quiet)
         assert inside.mean() >= 0.9 and inside.min() >= 0.75, (body, np.round(inside, 3))
@@ -903,27 +763,11 @@ def test_regions_hold_other_seeds_positions(case):
 
 @pytest.mark.xfail(strict=True, reason="case 2's ball regions from one run hold 0.659, "
                    "0.965, 0.980, 0.845 of seeds 1-4's ball positions (every pair of seeds "
-                   "0-9: 0.852, worst 0.589): each seed's 1,000 steps of pushes cover "
+                   "0-9: 0.849, worst 0.562): each seed's 1,000 steps of pushes cover "
                    "another part of the plane (issue #4)")
 def test_case2_regions_hold_other_seeds_positions_on_one_run():
     (body, quiet), = REGION_BODIES["case2"]
     assert regions_held_out(full_schema("case2", 0), "case2", body, quiet).mean() >= 0.9
-
-
-@pytest.mark.parametrize("train", TRAIN_SEEDS)
-@pytest.mark.parametrize("case", CASES)
-def test_regions_hold_other_seeds_positions_with_four_runs(case, train):
-    """Learned from the problem file's four runs: the regions hold >= 90 % of the other
-    seeds' positions (one run each) on the mean, >= 85 % of each seed's. Measured, seed 0
-    on 1-4: case 1 box 1.000, 1.000, 1.000, 0.931, ball 0.869, 0.962, 0.942, 0.926; case 2
-    ball 0.912, 1.000, 1.000, 0.959; case 3 tool 1.000, 1.000, 1.000, 0.998, ball 0.995,
-    0.994, 1.000, 1.000. Seed 1 on 0, 2-4: box 1.000 each, ball 1.000, 0.987, 0.942, 0.936;
-    ball 0.992, 1.000, 0.997, 0.996; tool 0.999-1.000, ball 0.964, 0.984, 0.994, 1.000
-    (every pair of seeds 0-9, four runs on one run: case 2 ball 0.980, worst 0.829; case 3
-    ball 0.965, worst 0.676)."""
-    for body, quiet in REGION_BODIES[case]:
-        inside = regions_held_out(four_runs(case, train), case, body, quiet)
-        assert inside.mean() >= 0.9 and inside.min() >= 0.85, (body, np.round(inside, 3))
 
 
 @pytest.mark.parametrize("case", CASES)

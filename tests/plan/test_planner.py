@@ -202,7 +202,7 @@ def test_case3_stuck_tool_brings_the_ball_to_both_targets(case3, name):
 @pytest.mark.parametrize("name", ["tool-to-near", "tool-to-far"])
 def test_case3_tasks_on_the_problem_files_schedule(name):
     """What ``make run`` does: seed 0 learned with the problem file's four runs
-    (shared with test_boundary.py) reaches both targets through hand → L → ball."""
+    (shared with test_schedule.py) reaches both targets through hand → L → ball."""
     problem, schema = _learn("case3", 0, runs=None)
     assert schema.info["runs"] == 4
     task = _task(problem, name)
