@@ -690,8 +690,10 @@ def _discretise(Y, modes: ModeStructure, by_pair, n_s: int, curve_distance: floa
         level = _nearest_level(levels, y_l)
         if curve_distance is not None and hasattr(bd, "point") and len(levels) > 1:
             for n in range(len(t)):
-                if _gap(bd, y_k[n], y_l[n], int(level[n]))[0] > curve_distance:
-                    gaps = [_gap(bd, y_k[n], y_l[n], b) for b in range(len(levels))]
+                nearest = _gap(bd, y_k[n], y_l[n], int(level[n]))
+                if nearest[0] > curve_distance:
+                    gaps = [nearest if b == level[n] else _gap(bd, y_k[n], y_l[n], b)
+                            for b in range(len(levels))]
                     best = int(np.argmin([g for g, _ in gaps]))
                     if best != level[n]:
                         level[n], s[n], relevelled = best, gaps[best][1], relevelled + 1
