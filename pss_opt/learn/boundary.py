@@ -367,6 +367,20 @@ Decisions where the paper is silent:
     touching the ball (median 2–4 mm), on seed 0 up to 0.054 inside it at one level; with
     the rotating frame's surface samples (above) 0.5–1.7 mm at the median, within 5 mm
     but one node (0.035).
+    A chain node whose Newton projection moves further than 0.1 x the data scale is
+    dropped (it ran onto another piece of F = 0; the chain is moving-averaged from samples
+    on F = 0, so it starts near it): before, only a move over the data scale was, and
+    case 3 seed 4 (four runs) had one node 82 mm off the L touching the ball, between two
+    nodes 0.19 rad apart in the L's angle. Measured (the cached logs of seeds 0–9 refitted;
+    largest node distance per seed): four runs 0.0815 → 0.0065 on seed 4, 0.0081 →
+    0.0032 on seed 3, seed 6's 0.0855 → 0.0830 (there F = 0 itself lies 2–8 cm off the L,
+    where the ball met the hook's outer face, and the raw contacts lie on it), the rest
+    within 1 mm of before; one run 0.0110, 0.0083, 0.0077, 0.0087, 0.0056 → 0.0087,
+    0.0023, 0.0062, 0.0079, 0.0028 on seeds 0, 1, 2, 5, 6, the rest unchanged. Planning
+    (``bench_reproduce.py``, both tasks, seeds 0–9) unchanged: four runs 18/20, one run
+    12/20; the ball's regions held out (``bench_regions.py``) four runs 0.974 (worst pair
+    0.748 → 0.752), one run 0.779 → 0.770 (seeds 1 and 6 lose 7–8 points, 0 and 5 gain
+    2–6). A reach of 0.03 x: nodes about as close (seed 6 0.078), more of them dropped.
 
   Curves start at the end whose coordinates have the smaller sum, a rule that does not
   depend on the order of the observation variables. Under a contact frame a level's
@@ -430,6 +444,7 @@ _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the d
 # dim y^(k) ≥ 3 curves: chords within this x the data scale of F = 0, else nodes x 2, 4, …
 _CHORD_TOL, _SUBDIVIDE = 0.005, (1, 2, 4, 8, 16)
 _WALK_STEP = 0.02  # ... and chords that still leave it walked along F = 0, steps ≤ this x scale
+_NODE_REACH = 0.1  # ... and nodes that F = 0 lies further than this x scale from dropped
 
 
 class BoundaryWarning(UserWarning):
@@ -1485,7 +1500,24 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     svm = ContactFrameSVM(fit_svm(U, labels, sigma=sigma, nu=nu, solver=solver), shift, weight,
                           cv, None if effect_rotation else rotation, effect_rotation)
 
-    y_l = before[:, dk:]  # the effect's configuration when contact starts or ends
+    levels, curves = _fit_curves(svm, Y, i, j, cause_idx, effect_idx, after, before[:, dk:],
+                                 sure, scale=scale, level_width=level_width,
+                                 min_level_events=min_level_events, n_nodes=n_nodes,
+                                 alpha_ext=alpha_ext, alpha_int=alpha_int,
+                                 contour_solver=contour_solver, strict=strict)
+    return ModeBoundary(i, j, cause, effect, tuple(cause_idx), tuple(effect_idx), svm,
+                        before, after, levels, curves)
+
+
+def _fit_curves(svm, Y, i, j, cause_idx, effect_idx, after, y_l, sure, *, scale, level_width,
+                min_level_events, n_nodes, alpha_ext, alpha_int, contour_solver, strict
+                ) -> tuple[np.ndarray, tuple]:
+    """Levels y_(b)^(ℓ) (Eq. 3.32) and one curve z_ij(s) per level (section 3.5).
+
+    ``y_l`` is the effect's configuration at each event (the free sample's), ``after`` the
+    events' in-contact samples x and ``sure`` which of them are sure (see the module notes).
+    """
+    dk = len(cause_idx)
     width = scale / 4 if level_width is None else level_width
     levels, member = _levels(y_l, width, min_level_events)
     if len(levels) == 0:
@@ -1516,9 +1548,7 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
         curves.append(_curve(at_level, samples, level, n_nodes, alpha_ext, alpha_int,
                              contour_solver, scale, strict, visited))
         kept.append(b)
-    return ModeBoundary(i, j, cause, effect, tuple(cause_idx), tuple(effect_idx), svm,
-                        before, after, levels[kept].reshape(len(kept), levels.shape[1]),
-                        tuple(curves))
+    return levels[kept].reshape(len(kept), levels.shape[1]), tuple(curves)
 
 
 def _levels(y_l: np.ndarray, width: float, min_count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -1549,12 +1579,13 @@ def _levels(y_l: np.ndarray, width: float, min_count: int) -> tuple[np.ndarray, 
     return levels, member
 
 
-def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, scale: float) -> np.ndarray:
+def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, scale: float,
+             reach: float = 1.0) -> np.ndarray:
     """Points y^(k) moved onto F([y^(k); level]) = 0 by Newton steps along ∇_k F.
 
     ``scale`` is the data scale sqrt(tr Cov(B_ij)), whatever σ_s is. Steps are capped at
-    scale/4; points that do not converge, or end further than ``scale`` from where they
-    started (they ran off to another part of the zero set), are dropped.
+    scale/4; points that do not converge, or end further than ``reach`` x ``scale`` from
+    where they started (they ran off to another part of the zero set), are dropped.
     """
     dk = y_k.shape[1]
     p = y_k.copy()
@@ -1568,7 +1599,7 @@ def _project(svm: KernelSVM, y_k: np.ndarray, level: np.ndarray, scale: float) -
     x = np.hstack([p, fixed])
     residual = np.abs(svm.decision_function(x)) / np.maximum(
         np.linalg.norm(svm.gradient(x)[:, :dk], axis=1), 1e-300)
-    ok = (residual < 1e-6 * scale) & (np.linalg.norm(p - y_k, axis=1) < scale)
+    ok = (residual < 1e-6 * scale) & (np.linalg.norm(p - y_k, axis=1) < reach * scale)
     return p[ok]
 
 
@@ -1646,7 +1677,7 @@ def _dense_polyline(svm, chain, nodes0, level, scale, *, flip: bool) -> Polyline
         nodes = nodes0 if m == 1 else _respace(chain, (len(nodes0) - 1) * m + 1)
         if flip and m > 1:
             nodes = nodes[::-1]
-        projected = _project(svm, nodes, level, scale)
+        projected = _project(svm, nodes, level, scale, _NODE_REACH)
         if len(projected) < 2:
             if best is None:
                 best = (np.inf, nodes0)

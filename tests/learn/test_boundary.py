@@ -436,13 +436,16 @@ def test_case3_tool_ball_curves_follow_f_and_the_l():
         s = np.linspace(0.0, curve.s_max, 400)
         x = np.hstack([b.point(s, curve.fixed), np.broadcast_to(curve.fixed, (400, 2))])
         off = np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)
-        # Measured (seed 0): at the ball's start all 400 points within 0.001; at the other
-        # level 0.988 of them, the rest on one chord between two pieces of F = 0 (up to
-        # 0.19). Seeds 1-4: ≥ 0.95 of every curve (before the chords were subdivided and
+        # Measured (seed 0): at the ball's start 0.985 of the 400 points (0.995 before
+        # nodes that F = 0 lies far from were dropped, learn/boundary.py), the rest on one
+        # chord between two pieces of F = 0; at the other level all 400. Seeds 1-4: ≥ 0.95
+        # of every curve (before the chords were subdivided and
         # walked: 0.63-0.89 of the worst curve).
         assert np.mean(off < 0.01) >= 0.95, (curve.fixed, np.mean(off < 0.01))
         d = l_distance(world, b, curve.nodes, curve.fixed)
-        # Measured (seed 0): median 0.0014 and max 0.0046 over its levels (before stage 3
+        # Measured (seed 0): medians 0.0016 and 0.0011, max 0.0087 (before nodes that F = 0
+        # lies far from were dropped: 0.0034, 0.0011, 0.011; earlier, median 0.0014 and
+        # max 0.0046 over its levels; before stage 3
         # replayed the tool's grasps: medians 0.0013 and 0.0011, max 0.004 and 0.005; before
         # the surface samples: medians 0.0027, 0.0105, the worst node 0.054 inside the L,
         # where F = 0 ran). Seeds 1-4: medians 0.0007-0.0012, max 0.002-0.010 (before:
@@ -753,8 +756,8 @@ def regions_held_out(schema, case: str, body: str, quiet: tuple[str, ...]) -> np
 def test_regions_hold_other_seeds_positions(case):
     """One run of the schedule: seed 0's regions hold >= 90 % of seeds 1-4's positions on
     the mean, for every object. Measured: case 1 box 1.000, 0.997, 1.000, 0.794, ball
-    0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.942, 0.843,
-    0.986, 0.977 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.779,
+    0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.934, 0.965,
+    0.987, 0.954 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.770,
     worst pairs 0.713, 0.681, 0.914, 0.141)."""
     for body, quiet in REGION_BODIES[case]:
         inside = regions_held_out(full_schema(case, 0), case, body, quiet)

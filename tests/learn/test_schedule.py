@@ -114,7 +114,7 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The curves' nodes lie within 0.02 of
     the L. Trained on seed 1 (not run here, TRAINED), hand -> tool falls short: 0.901,
     0.964, 0.961, 0.888 on seeds 0, 2-4 (mean 0.928; tool -> ball 0.976, 0.977, 0.962,
-    0.947, nodes within 0.019 and 0.011). Test seed 4 replays one onset 14 times from 7 mm
+    0.947, nodes within 0.019 and 0.009). Test seed 4 replays one onset 14 times from 7 mm
     inside the L's inner corner, which F rounds off, and seed 0 grazes the hook's outer
     face 7 times (issue #4)."""
     train = 0
@@ -128,9 +128,10 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
         # measured on another machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954, 0.950.
         correct = [case3_held_out(b, s, train).mean() for s in others(train)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
-        # measured: max 0.018 and 0.011 (seeds 0-9: hand -> tool
-        # within 0.02 on 8 of them, seeds 2 and 5 0.032; tool -> ball on 7, seeds 4, 6, 7
-        # 0.082, 0.086, 0.024)
+        # measured: max 0.018 and 0.010 (seeds 0-9: hand -> tool
+        # within 0.02 on 8 of them, seeds 2 and 5 0.032; tool -> ball on 8, seeds 6 and 7
+        # 0.083 and 0.024; seed 4's 0.082 before nodes that F = 0 lies far from were
+        # dropped, learn/boundary.py)
         for curve in b.curves:
             d = l_distance(world, b, curve.nodes, curve.fixed)
             assert np.abs(d).max() < 0.02, np.round(d, 3)
