@@ -21,14 +21,15 @@ default the problem file's, and are scored on one-run test seeds).
 
 Measured (seeds 0–9, ellipsoids, mean over pairs and worst pair): one run, case 1 box 0.966
 / 0.713, ball 0.919 / 0.681; case 2 ball 0.849 / 0.562; case 3 tool 0.989 / 0.914, ball
-0.770 / 0.141. Four runs: 0.989 / 0.866, 0.962 / 0.802; 0.980 / 0.829; 1.000 / 0.996, 0.974
-/ 0.752 (case 3 ball before the curve nodes' reach rule, learn/boundary.py: one run 0.779 /
-0.141, four runs 0.974 / 0.748). With contacts kept on their nearest level alone
-(``curve_distance=None``, learn/reachable.py) one run gave case 2 0.852 / 0.589 and case 3
-ball 0.803 / 0.162, four runs case 3 ball 0.965 / 0.676; before replays were capped at 0.9
-(learn/explore.py): one run 0.988 / 0.914, 0.789 / 0.191, four runs 0.999 / 0.990, 0.968 /
-0.654. The misses are where the training seed's exploration never took the object: its
-ellipsoids hold about what the convex hull of its own positions holds.
+0.777 / 0.141. Four runs: 0.989 / 0.866, 0.962 / 0.802; 0.980 / 0.829; 1.000 / 0.996, 0.970
+/ 0.735 (case 3 ball before the curve nodes' reach rule and the rotating frame's logged free
+samples, learn/boundary.py: one run 0.779 / 0.141, four runs 0.974 / 0.748). With contacts
+kept on their nearest level alone (``curve_distance=None``, learn/reachable.py) one run gave
+case 2 0.852 / 0.589 and case 3 ball 0.803 / 0.162, four runs case 3 ball 0.965 / 0.676;
+before replays were capped at 0.9 (learn/explore.py): one run 0.988 / 0.914, 0.789 / 0.191,
+four runs 0.999 / 0.990, 0.968 / 0.654. The misses are where the training seed's exploration
+never took the object: its ellipsoids hold about what the convex hull of its own positions
+holds.
 """
 
 from __future__ import annotations

@@ -123,6 +123,22 @@ Decisions where the paper is silent:
   0.3 × and 1 × (0.883) seed 2's raw region ends 0.107 from the tool-to-near target
   (HEAD 0.072, within the planner's 0.1: tool-to-near 8/10 → 7/10). A cell of 0.03 ×
   (0.879 at 1 ×) and w kept at the selected 0.01 (0.894 at 1 ×) gave no more.
+  The logged samples of mode i (the effect not moving) within the data scale of u of a
+  kept push are +1 samples too, one per grid cell of 0.02 × it, as for a body held to a
+  line (below), but only those further than 0.02 × it from every kept push: nearer ones
+  may graze the effect without moving it. Without them F = 0 ran 2–8 cm off the L where
+  few pushes were logged (case 3 seed 6, four runs: the ball met the hook's outer face;
+  seed 7, one run: 40 mm). Measured (the cached logs of seeds 0–9 refitted, every pair,
+  four runs on one run and one run on one run): tool → ball held out 0.950 → 0.950
+  (worst pair 0.804 → 0.805), one run 0.920 → 0.920 (0.700 → 0.698); the largest node
+  per seed, four runs: seed 6 0.083 → 0.018, the rest within 2 mm of before (all within
+  0.02 but seed 7, 0.025); one run: seed 7 0.040 → 0.0044 (all within 0.008). The ball's
+  regions (``bench_regions.py``) four runs 0.974 → 0.970 (worst pair 0.752 → 0.735), one
+  run 0.770 → 0.777 (four runs, seed 1 on seed 2's positions: 0.976 → 0.808, the worst
+  change; not looked into); planning unchanged (18/20 and 12/20). With no gap the nodes are as
+  close, but seeds 6 and 8 lose 1.8 and 1.7 points held out (0.949 on the mean); a gap of
+  0.05 × puts seed 6's nodes 0.027 off; a radius of 0.3 or 0.5 × instead of 1 × changes
+  nothing.
   What did not help before (kernel on B_ij alone): w = 0.3 or 0.1
   (0.65, 0.72 mean against 0.79 with the true frame), σ_s at ½ or 2 × the data scale of u
   (again at HEAD c1604c4 with the true frame: σ_s at 1, ½, 0.3, 0.2 × the data scale give
@@ -376,7 +392,9 @@ Decisions where the paper is silent:
     0.0032 on seed 3, seed 6's 0.0855 → 0.0830 (there F = 0 itself lies 2–8 cm off the L,
     where the ball met the hook's outer face, and the raw contacts lie on it), the rest
     within 1 mm of before; one run 0.0110, 0.0083, 0.0077, 0.0087, 0.0056 → 0.0087,
-    0.0023, 0.0062, 0.0079, 0.0028 on seeds 0, 1, 2, 5, 6, the rest unchanged. Planning
+    0.0023, 0.0062, 0.0079, 0.0028 on seeds 0, 1, 2, 5, 6, the rest unchanged (seed 6's
+    F = 0 was then moved onto the L by the logged free samples of the rotating frame's
+    surface samples, above: 0.018). Planning
     (``bench_reproduce.py``, both tasks, seeds 0–9) unchanged: four runs 18/20, one run
     12/20; the ball's regions held out (``bench_regions.py``) four runs 0.974 (worst pair
     0.748 → 0.752), one run 0.779 → 0.770 (seeds 1 and 6 lose 7–8 points, 0 and 5 gain
@@ -428,6 +446,8 @@ _SURFACE_DEPTH, _SURFACE_TUBE, _SURFACE_WEIGHT = (0.2, 0.4, 0.6, 0.8, 1.0), 0.1,
 # push, one per grid cell of this x it, and inner twins at these fractions of the hand's
 # commanded motion at its blocked steps while no logged sample lies within this x it of them
 _SURFACE_NEAR, _SURFACE_FREE_CELL = 1.0, 0.02
+# ... and so for a posed cause too, but further than this x the data scale from every push
+_SURFACE_FREE_GAP = 0.02
 _BLOCKED_REACH, _BLOCKED_TUBE = (0.75, 1.0), 0.03
 # ... each kept between the faces that move the body (the pushes' and inner twins' extent
 # along its line) and within this x it of their extent across the line
@@ -1168,8 +1188,8 @@ def _rotation_jacobian(points: np.ndarray, dk: int, weight: float,
 
 def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int], dk: int,
                      shift: np.ndarray, weight: float, rotation: tuple, scale_u: float,
-                     free: np.ndarray | None = None, blocked: tuple | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     free: np.ndarray | None = None, free_gap: float = 0.0,
+                     blocked: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Extra training samples (u, labels) of a posed cause's rotating frame or the
     contact frame of a free or line-held body (see the module notes).
 
@@ -1181,8 +1201,9 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     twins, the effect moved ``_SURFACE_DEPTH`` x ``scale_u`` against that step, labelled −1,
     as deep as no logged sample (of any mode) lies within ``_SURFACE_TUBE`` x ``scale_u`` of
     them, one per grid cell. With ``free`` (the rows of mode i), the logged samples of
-    mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push, one per grid cell of
-    ``_SURFACE_FREE_CELL`` x ``scale_u``, are +1 samples too; with ``blocked`` (rows t and
+    mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push and further than
+    ``free_gap`` x ``scale_u`` from every one, one per grid cell of ``_SURFACE_FREE_CELL``
+    x ``scale_u``, are +1 samples too; with ``blocked`` (rows t and
     the cause's commanded motions d_t, :func:`_blocked_steps`), twins of those rows, the
     cause at y^(k)_{t−1} + λ d_t for λ in ``_BLOCKED_REACH`` (where it was sent and could
     not go: the world stops the arm a sub-step short of what blocks it, up to centimetres
@@ -1215,7 +1236,8 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     logged = pressed = np.empty((0, U.shape[1]))
     if free is not None and len(keep):
         logged = _logged_near(_to_u(Y[free][:, x_idx], shift, weight, rotation), U[keep],
-                              _SURFACE_NEAR * scale_u, _SURFACE_FREE_CELL * scale_u)
+                              _SURFACE_NEAR * scale_u, _SURFACE_FREE_CELL * scale_u,
+                              gap=free_gap * scale_u)
     if blocked is not None and len(keep) and len(blocked[0]):
         rows, motion = blocked
         at, start = Y[rows][:, x_idx], Y[rows - 1][:, x_idx[:dk]]
@@ -1268,11 +1290,13 @@ def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
     return np.sort(first)
 
 
-def _logged_near(logged_u: np.ndarray, anchors_u: np.ndarray, near: float, cell: float
-                 ) -> np.ndarray:
-    """The rows of ``logged_u`` (logged samples or twins) within ``near`` of an anchor, one
-    per grid cell of side ``cell`` (distances and cells in the rotated block u[:2])."""
-    logged_u = logged_u[cKDTree(anchors_u[:, :2]).query(logged_u[:, :2])[0] < near]
+def _logged_near(logged_u: np.ndarray, anchors_u: np.ndarray, near: float, cell: float, *,
+                 gap: float = 0.0) -> np.ndarray:
+    """The rows of ``logged_u`` (logged samples or twins) within ``near`` of an anchor and
+    further than ``gap`` from every one, one per grid cell of side ``cell`` (distances and
+    cells in the rotated block u[:2])."""
+    distance = cKDTree(anchors_u[:, :2]).query(logged_u[:, :2])[0]
+    logged_u = logged_u[(distance < near) & ((distance > gap) | (gap == 0.0))]
     return logged_u[_one_per_cell(logged_u, cell)]
 
 
@@ -1482,14 +1506,16 @@ def _fit_one(Y, i, j, cause, effect, cause_idx, effect_idx, t_free, t_contact, s
     effect_rotation = rotation.indices if isinstance(rotation, _Effect) else None
     U = _to_u(X, shift, weight, rotation)
     scale_u = float(np.sqrt(np.sum(np.var(U, axis=0))))  # the data scale of u
-    if (rotation is not None and effect_rotation is None) or free_body:
+    posed = rotation is not None and effect_rotation is None
+    if posed or free_body:
         # a posed cause or a free or line-held body: the contact surface, sampled along
         # the pushes
         weight = weight * _SURFACE_WEIGHT
         U = _to_u(X, shift, weight, rotation)
         extra, extra_labels = _surface_samples(Y, mode_of, j, x_idx, dk, shift, weight,
                                                rotation, scale_u,
-                                               free=mode_of == i if line_body else None,
+                                               free=mode_of == i if line_body or posed else None,
+                                               free_gap=_SURFACE_FREE_GAP if posed else 0.0,
                                                blocked=blocked if line_body else None)
         U, labels = np.vstack([U, extra]), np.concatenate([labels, extra_labels])
         sigma = _SURFACE_SIGMA * scale_u

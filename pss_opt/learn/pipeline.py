@@ -39,7 +39,7 @@ def learn(problem, *, seed: int = 0, runs: int | None = None, n_jobs: int = 1,
         every body than one run with a schedule as many times as long. Measured on case
         3, each seed's boundaries on the other seeds' one-run B_ij (seeds 0-9): hand ->
         tool 0.913 with one run, 0.954 with 4 runs; tool -> ball 0.920, 0.950; ball
-        regions 0.770, 0.974 of the other seeds' ball positions; both tasks reached on
+        regions 0.777, 0.970 of the other seeds' ball positions; both tasks reached on
         12 and 18 of the 20 seed-tasks.
     n_jobs : processes exploring the runs at once (joblib; -1: one per CPU), each with
         one BLAS thread. The schema does not depend on it.

@@ -443,7 +443,7 @@ def test_case3_tool_ball_curves_follow_f_and_the_l():
         # walked: 0.63-0.89 of the worst curve).
         assert np.mean(off < 0.01) >= 0.95, (curve.fixed, np.mean(off < 0.01))
         d = l_distance(world, b, curve.nodes, curve.fixed)
-        # Measured (seed 0): medians 0.0016 and 0.0011, max 0.0087 (before nodes that F = 0
+        # Measured (seed 0): medians 0.0015 and 0.0011, max 0.0065 (before nodes that F = 0
         # lies far from were dropped: 0.0034, 0.0011, 0.011; earlier, median 0.0014 and
         # max 0.0046 over its levels; before stage 3
         # replayed the tool's grasps: medians 0.0013 and 0.0011, max 0.004 and 0.005; before
@@ -757,7 +757,7 @@ def test_regions_hold_other_seeds_positions(case):
     """One run of the schedule: seed 0's regions hold >= 90 % of seeds 1-4's positions on
     the mean, for every object. Measured: case 1 box 1.000, 0.997, 1.000, 0.794, ball
     0.859, 0.962, 0.930, 0.894; case 3 tool 1.000, 0.999, 1.000, 0.999, ball 0.934, 0.965,
-    0.987, 0.954 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.770,
+    0.987, 0.954 (every pair of seeds 0-9: box 0.966, ball 0.919, tool 0.989, ball 0.777,
     worst pairs 0.713, 0.681, 0.914, 0.141)."""
     for body, quiet in REGION_BODIES[case]:
         inside = regions_held_out(full_schema(case, 0), case, body, quiet)
