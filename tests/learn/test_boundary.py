@@ -1229,6 +1229,52 @@ def test_surface_samples_of_a_rotating_frame():
     assert np.linalg.norm(u3[2 * n3:, :2] - [0.3, 0.0], axis=1).max() < 0.1
 
 
+def test_surface_samples_of_a_rotating_frame_take_the_logged_free_samples_off_the_pushes():
+    """With ``free`` (the rows of mode i), the logged free samples near the pushes are +1
+    samples too, one per grid cell, but none within ``free_gap`` x the scale of a push."""
+    from pss_opt.learn import boundary
+    from pss_opt.learn.boundary import _surface_samples, _translation
+
+    Y, mode_of = pushed_disk_log()
+    rotation = (2, 0, 1, 1)
+    args = (Y, mode_of, 2, [0, 1, 2, 3, 4], 3, _translation(3, rotation), 0.003, rotation,
+            0.15)
+    base, _ = _surface_samples(*args)
+    u, labels = _surface_samples(*args, free=mode_of == 1, free_gap=0.02)
+    np.testing.assert_array_equal(u[:len(base)], base)  # the rest come after the others
+    extra = u[len(base):]
+    assert len(extra) > 50 and np.all(labels[len(base):] > 0)
+    # the free samples lie 1 cm outside the disk, which no push of the log comes nearer
+    np.testing.assert_allclose(np.linalg.norm(extra[:, :2] - [0.3, 0.0], axis=1), 0.11,
+                               atol=1e-9)
+    cells = np.floor(extra[:, :2] / (boundary._SURFACE_FREE_CELL * 0.15)).astype(int)
+    assert len(np.unique(cells, axis=0)) == len(extra)
+    # a gap wider than their 1 cm (0.1 x 0.15) leaves them all out
+    far, _ = _surface_samples(*args, free=mode_of == 1, free_gap=0.1)
+    assert len(far) == len(base)
+
+
+def test_curve_nodes_that_f_lies_far_from_are_dropped():
+    """_project moves points onto F = 0 and drops those that end further than ``reach`` x
+    the scale from where they started (the dim y^(k) >= 3 curves' nodes: 0.1)."""
+    from pss_opt.learn import boundary
+    from pss_opt.learn.boundary import _project
+
+    class Plane:  # F = x_0 - 1: the zero set is the plane x_0 = 1
+        def decision_function(self, x):
+            return x[:, 0] - 1.0
+
+        def gradient(self, x):
+            return np.broadcast_to(np.eye(x.shape[1])[0], x.shape)
+
+    points = np.array([[0.95, 0.2, 0.3], [0.5, 0.2, 0.3], [1.0, -0.4, 0.0]])
+    level = np.array([0.7, 0.1])
+    np.testing.assert_allclose(_project(Plane(), points, level, 1.0),
+                               [[1.0, 0.2, 0.3], [1.0, 0.2, 0.3], [1.0, -0.4, 0.0]])
+    np.testing.assert_allclose(_project(Plane(), points, level, 1.0, boundary._NODE_REACH),
+                               [[1.0, 0.2, 0.3], [1.0, -0.4, 0.0]])
+
+
 def test_surface_samples_of_the_effects_own_frame():
     """The extra samples of a point touching a posed body (the effect's own frame), from
     the arrays alone: per onset a free twin just outside along the approach, the contact,
