@@ -123,22 +123,23 @@ Decisions where the paper is silent:
   0.3 × and 1 × (0.883) seed 2's raw region ends 0.107 from the tool-to-near target
   (HEAD 0.072, within the planner's 0.1: tool-to-near 8/10 → 7/10). A cell of 0.03 ×
   (0.879 at 1 ×) and w kept at the selected 0.01 (0.894 at 1 ×) gave no more.
-  The logged samples of mode i (the effect not moving) within the data scale of u of a
-  kept push are +1 samples too, one per grid cell of 0.02 × it, as for a body held to a
-  line (below), but only those further than 0.02 × it from every kept push: nearer ones
-  may graze the effect without moving it. Without them F = 0 ran 2–8 cm off the L where
-  few pushes were logged (case 3 seed 6, four runs: the ball met the hook's outer face;
-  seed 7, one run: 40 mm). Measured (the cached logs of seeds 0–9 refitted, every pair,
-  four runs on one run and one run on one run): tool → ball held out 0.950 → 0.950
-  (worst pair 0.804 → 0.805), one run 0.920 → 0.920 (0.700 → 0.698); the largest node
-  per seed, four runs: seed 6 0.083 → 0.018, the rest within 2 mm of before (all within
-  0.02 but seed 7, 0.025); one run: seed 7 0.040 → 0.0044 (all within 0.008). The ball's
-  regions (``bench_regions.py``) four runs 0.974 → 0.970 (worst pair 0.752 → 0.735), one
-  run 0.770 → 0.777 (four runs, seed 1 on seed 2's positions: 0.976 → 0.808, the worst
-  change; not looked into); planning unchanged (18/20 and 12/20). With no gap the nodes are as
-  close, but seeds 6 and 8 lose 1.8 and 1.7 points held out (0.949 on the mean); a gap of
-  0.05 × puts seed 6's nodes 0.027 off; a radius of 0.3 or 0.5 × instead of 1 × changes
-  nothing.
+  The logged samples of mode i (the effect not moving) within the data scale of u of a kept
+  push are +1 samples too, one per grid cell of 0.02 × it, as for a body held to a line
+  (below), but only those further than 0.02 × it from every kept push: nearer ones may graze
+  the effect without moving it. Without them F = 0 ran 2–8 cm off the L where few pushes
+  were logged (case 3 seed 6, four runs: the ball met the hook's outer face; seed 7, one
+  run: 40 mm). Measured (the cached logs of seeds 0–9 refitted, every pair, four runs on one
+  run and one run on one run): tool → ball held out 0.950 → 0.950 (worst pair 0.804 →
+  0.805), one run 0.920 → 0.920 (0.700 → 0.698); the largest node per seed, four runs: seed
+  6 0.083 → 0.018, the rest within 2 mm of before (all within 0.02 but seed 7, 0.025); one
+  run: seed 7 0.040 → 0.0044 (all within 0.008). The ball's regions (``bench_regions.py``)
+  four runs 0.974 → 0.970 (worst pair 0.752 → 0.735), one run 0.770 → 0.777 (the worst
+  change: four runs, seed 1 on seed 2's positions 0.976 → 0.808; the new curves moved 44
+  contacts between two s bins of one family, 64 and 65 → 20 and 114, and the smaller bin's
+  ellipsoid misses the ball pushed to x ≈ 2.22, 324 positions); planning unchanged (18/20
+  and 12/20). With no gap the nodes are as close, but seeds 6 and 8 lose 1.8 and 1.7 points
+  held out (0.949 on the mean); a gap of 0.05 × puts seed 6's nodes 0.027 off; a radius of
+  0.3 or 0.5 × instead of 1 × changes nothing.
   What did not help before (kernel on B_ij alone): w = 0.3 or 0.1
   (0.65, 0.72 mean against 0.79 with the true frame), σ_s at ½ or 2 × the data scale of u
   (again at HEAD c1604c4 with the true frame: σ_s at 1, ½, 0.3, 0.2 × the data scale give
