@@ -1202,7 +1202,7 @@ def _surface_samples(Y: np.ndarray, mode_of: np.ndarray, j: int, x_idx: list[int
     twins, the effect moved ``_SURFACE_DEPTH`` x ``scale_u`` against that step, labelled −1,
     as deep as no logged sample (of any mode) lies within ``_SURFACE_TUBE`` x ``scale_u`` of
     them, one per grid cell. With ``free`` (the rows of mode i), the logged samples of
-    mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push and further than
+    mode i within ``_SURFACE_NEAR`` x ``scale_u`` of a kept push and at least
     ``free_gap`` x ``scale_u`` from every one, one per grid cell of ``_SURFACE_FREE_CELL``
     x ``scale_u``, are +1 samples too; with ``blocked`` (rows t and
     the cause's commanded motions d_t, :func:`_blocked_steps`), twins of those rows, the
@@ -1294,10 +1294,10 @@ def _one_per_cell(u: np.ndarray, cell: float) -> np.ndarray:
 def _logged_near(logged_u: np.ndarray, anchors_u: np.ndarray, near: float, cell: float, *,
                  gap: float = 0.0) -> np.ndarray:
     """The rows of ``logged_u`` (logged samples or twins) within ``near`` of an anchor and
-    further than ``gap`` from every one, one per grid cell of side ``cell`` (distances and
+    at least ``gap`` from every one, one per grid cell of side ``cell`` (distances and
     cells in the rotated block u[:2])."""
     distance = cKDTree(anchors_u[:, :2]).query(logged_u[:, :2])[0]
-    logged_u = logged_u[(distance < near) & ((distance > gap) | (gap == 0.0))]
+    logged_u = logged_u[(distance < near) & (distance >= gap)]
     return logged_u[_one_per_cell(logged_u, cell)]
 
 
