@@ -40,7 +40,6 @@ TRAIN_SEEDS = (0, 1)  # the problem files' schedule is tested trained on these
 TRAINED = [(case, seed) for case in CASES for seed in TRAIN_SEEDS if (case, seed) != ("case3", 1)]
 
 
-
 @pytest.mark.parametrize(("case", "train"), TRAINED)
 def test_four_runs_find_the_worlds_groups_and_chains(case, train):
     """The problem files' schedule finds the true groups and exactly the true chains."""
