@@ -359,7 +359,29 @@ Decisions where the paper is silent:
     initialisation decides the local minimum: it follows the data, never a straight line
     across flat regions of F); a fitted curve that leaves the traced line by more than
     a quarter of the data scale is replaced by the traced polyline (a safeguard: on
-    cases 1 and 2, seeds 0–4, the nodes stay within 0.1 mm of it). The end nodes are the
+    cases 1 and 2, seeds 0–4, the nodes stay within 0.1 mm of it). One that cuts across
+    the traced line, some point of it further than that from the curve, is fitted again
+    with (L − 1) m + 1 nodes, m = 2, then 4, and replaced by the traced polyline if it
+    still does (:func:`_contour`). With its ends fixed, the contour's internal energy
+    (Eq. 3.28) favours a short curve, and where the line turns more often than L nodes
+    can follow, the interior nodes slid to one place on F = 0: on case 3's four runs the
+    traced line runs all around the L (1.4–2.0 m, round its corners and the handle's end),
+    and every seed's 9-node curve folded onto the hook's corner, 12–57 cm of the line
+    (the handle's faces, which most contacts touch) far from it, the contacts at its
+    level 15–28 cm from it at the median; with 17 nodes each follows the L, every contact
+    within 1.4 cm. Measured (the cached logs of case 3's seeds 0–9 refitted): the hand →
+    L nodes off the L (now spread over all its faces), largest per seed, four runs
+    0.018, 0.019, 0.032, 0.014, 0.012, 0.032, 0.014, 0.012, 0.006, 0.013 → 0.009, 0.009,
+    0.011, 0.012, 0.015, 0.033, 0.042, 0.012, 0.007, 0.012 (seeds 5 and 6: F = 0 bulges
+    3–4 cm over the handle's top where few samples lie); one run (6 of 10 seeds now with
+    17 or 33 nodes) 0.044, 0.015, 0.015, 0.013, 0.024, 0.003, 0.015, 0.029, 0.027, 0.007
+    → 0.044, 0.017, 0.015, 0.013, 0.026, 0.008, 0.021, 0.034, 0.027, 0.019; the ball's
+    regions (every pair of seeds) four runs 0.970 → 0.981 (worst pair 0.735 → 0.706), one
+    run 0.777 → 0.760 (seeds 4, 6, 9 lose 5–7 points: their grasp bins now follow the L,
+    fewer contacts each), the L's 0.999 and 0.989 (worst 0.914 → 0.956); planning
+    unchanged (four runs 18/20, one run 12/20). Cases 1 and 2 (cut ≤ 0.12 × the data
+    scale) are unchanged but for case 1 seed 2's one-run level over the box's top
+    (0.27 ×; its nodes 0.087 → 0.098 off where F = 0 runs above the top). The end nodes are the
     extreme observed samples, which is where section 3.5's extension takes them;
     fit_contour's ``data=`` rule is not used because on boundaries observed all around
     (case 2's ball) the sample furthest along an end tangent lies on the far side of the
@@ -462,6 +484,7 @@ _EFFECT_NEAR, _EFFECT_CELL = 0.4, 0.02
 _CV_MIN_EVENTS = 15  # fewer events: no selection, the paper's default model
 _MIN_SURE = 3  # sure contact samples a level needs to trace its curve through them alone
 _MAX_OFF = 0.25  # contour nodes may leave the traced F = 0 line by this x the data scale
+_CONTOUR_SUBDIVIDE = (1, 2, 4)  # ... and the contour may cut across it by as much, else nodes x m
 # dim y^(k) ≥ 3 curves: chords within this x the data scale of F = 0, else nodes x 2, 4, …
 _CHORD_TOL, _SUBDIVIDE = 0.005, (1, 2, 4, 8, 16)
 _WALK_STEP = 0.02  # ... and chords that still leave it walked along F = 0, steps ≤ this x scale
@@ -1661,22 +1684,43 @@ def _curve(svm, samples, level, n_nodes, alpha_ext, alpha_int, contour_solver, s
     if flip:  # start at the end with the smaller coordinate sum
         nodes0 = nodes0[::-1]
     if dk == 2:
+        return _contour(svm, chain, nodes0, level, alpha_ext, alpha_int, contour_solver, scale,
+                        strict, flip=flip)
+    return _dense_polyline(svm, chain, nodes0, level, scale, flip=flip)
+
+
+def _contour(svm, chain, nodes0, level, alpha_ext, alpha_int, contour_solver, scale, strict, *,
+             flip: bool) -> Curve:
+    """The dim y^(k) = 2 curve: the active contour (Eq. 3.18–3.30) from ``nodes0`` on the
+    traced F = 0 line ``chain``, with (L − 1) m + 1 nodes, m in :data:`_CONTOUR_SUBDIVIDE`,
+    while it cuts across part of that line (see the module notes)."""
+    for m in _CONTOUR_SUBDIVIDE:
+        nodes = nodes0 if m == 1 else _respace(chain, (len(nodes0) - 1) * m + 1)
+        if flip and m > 1:
+            nodes = nodes[::-1]
         try:
-            curve = fit_contour(svm, level, nodes0, alpha_ext=alpha_ext, alpha_int=alpha_int,
+            curve = fit_contour(svm, level, nodes, alpha_ext=alpha_ext, alpha_int=alpha_int,
                                 solver=contour_solver)
         except SolverError as exc:
             # the traced zero contour is itself a boundary curve, only less smooth
             _skip(strict, f"the contour at level {level} did not converge ({exc}); the "
                           f"traced F = 0 polyline is used instead")
-            return PolylineCurve(nodes0, level)
+            return PolylineCurve(nodes, level)
         off = float(_polyline_distance(curve.nodes, chain).max())
         if off > _MAX_OFF * scale:  # the solver found another part of F = 0, off the data
             _skip(strict, f"the contour at level {level} left the F = 0 line traced through "
                           f"the contact samples by {off:.3g} (more than {_MAX_OFF:g} x the "
                           f"data scale {scale:.3g}); the traced polyline is used instead")
-            return PolylineCurve(nodes0, level)
-        return curve
-    return _dense_polyline(svm, chain, nodes0, level, scale, flip=flip)
+            return PolylineCurve(nodes, level)
+        dense = curve.z(np.linspace(0.0, curve.s_max, 16 * len(curve.nodes)))
+        cut = float(_polyline_distance(chain, dense).max())
+        if cut <= _MAX_OFF * scale:
+            return curve
+    _skip(strict, f"the contour at level {level} with {len(nodes)} nodes still cuts across "
+                  f"the F = 0 line traced through the contact samples (by {cut:.3g}, more "
+                  f"than {_MAX_OFF:g} x the data scale {scale:.3g}); the traced polyline is "
+                  f"used instead")
+    return PolylineCurve(nodes, level)
 
 
 def _chord_residual(svm, nodes: np.ndarray, level: np.ndarray) -> float:

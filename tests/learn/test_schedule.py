@@ -113,7 +113,7 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
     few grasps (0.927, 0.938 over seeds 0-4 x 0-9). The curves' nodes lie within 0.02 of
     the L. Trained on seed 1 (not run here, TRAINED), hand -> tool falls short: 0.901,
     0.964, 0.961, 0.888 on seeds 0, 2-4 (mean 0.928; tool -> ball 0.976, 0.977, 0.962,
-    0.949, nodes within 0.019 and 0.009). Test seed 4 replays one onset 14 times from 7 mm
+    0.949, nodes within 0.009 each). Test seed 4 replays one onset 14 times from 7 mm
     inside the L's inner corner, which F rounds off, and seed 0 grazes the hook's outer
     face 7 times (issue #4)."""
     train = 0
@@ -127,13 +127,25 @@ def test_case3_boundaries_reach_the_target_with_four_runs():
         # measured on another machine: 0.951, 0.967, 0.975, 0.931; all pairs 0.954, 0.950.
         correct = [case3_held_out(b, s, train).mean() for s in others(train)]
         assert np.mean(correct) >= MIN_ACCURACY and min(correct) >= 0.9, correct
-        # measured: max 0.018 and 0.009 (seeds 0-9: hand -> tool
-        # within 0.02 on 8 of them, seeds 2 and 5 0.032; tool -> ball on 9, seed 7 0.025;
-        # seeds 4 and 6 0.082 and 0.086 before nodes that F = 0 lies far from were dropped
-        # and the logged free samples trained F, learn/boundary.py)
+        # measured: max 0.009 and 0.009 (seeds 0-9: hand -> tool
+        # within 0.02 on 8 of them, seeds 5 and 6 0.033 and 0.042 where F = 0 bulges off
+        # faces few samples lie by; tool -> ball on 9, seed 7 0.025; seeds 4 and 6 0.082
+        # and 0.086 before nodes that F = 0 lies far from were dropped and the logged free
+        # samples trained F, learn/boundary.py)
         for curve in b.curves:
             d = l_distance(world, b, curve.nodes, curve.fixed)
             assert np.abs(d).max() < 0.02, np.round(d, 3)
+            if len(b.cause_idx) == 2:
+                # the curve runs along every face the hand touched: the contacts at its
+                # level, carried to it, lie within 0.02 of it (measured: max 0.014, median
+                # 2 mm; before the contour's nodes were doubled where it cut across the
+                # traced F = 0 line, learn/boundary.py: median 0.25, the curve had folded
+                # onto the hook's corner)
+                here = np.linalg.norm(b.before[:, 2:] - curve.fixed, axis=1) < 0.05
+                contacts = b.svm.carry(b.after[here, :2], b.after[here, 2:], curve.fixed)
+                along = curve.z(np.linspace(0.0, curve.s_max, 2000))
+                gaps = np.min(np.linalg.norm(contacts[:, None] - along[None], axis=2), axis=1)
+                assert len(contacts) > 100 and gaps.max() < 0.02, np.quantile(gaps, [0.5, 1])
 
 
 @pytest.mark.parametrize(("case", "train"), TRAINED)
@@ -141,13 +153,15 @@ def test_regions_hold_other_seeds_positions_with_four_runs(case, train):
     """Learned from the problem file's four runs: the regions hold >= 90 % of the other
     seeds' positions (one run each) on the mean, >= 85 % of each seed's. Measured, seed 0
     on 1-4: case 1 box 1.000, 1.000, 1.000, 0.887, ball 0.879, 0.962, 0.942, 0.926; case 2
-    ball 0.913, 1.000, 1.000, 0.964; case 3 tool 1.000, 1.000, 1.000, 0.998, ball 0.987,
-    0.986, 1.000, 1.000. Seed 1 on 0, 2-4: box 1.000, 1.000, 1.000, 0.875, ball 1.000,
-    0.987, 0.942, 0.936; ball 0.992, 1.000, 0.997, 0.996; (not run here) tool 0.999-1.000,
-    ball 0.948, 0.808, 0.992, 1.000 (0.956, 0.976, 0.992, 1.000 before the rotating frame's
-    logged free samples, learn/boundary.py; every pair of seeds 0-9, four runs on one run:
-    case 1 box 0.989, worst 0.866, ball 0.962, worst 0.802; case 2 ball 0.980, worst 0.829;
-    case 3 ball 0.970, worst 0.735)."""
+    ball 0.913, 1.000, 1.000, 0.964; case 3 tool 1.000, 1.000, 1.000, 0.998, ball 0.982,
+    0.977, 1.000, 0.995 (0.987, 0.986, 1.000, 1.000 while the hand -> tool curve folded
+    onto the hook's corner, learn/boundary.py). Seed 1 on 0, 2-4: box 1.000, 1.000, 1.000,
+    0.875, ball 1.000, 0.987, 0.942, 0.936; ball 0.992, 1.000, 0.997, 0.996; (not run here)
+    tool 0.999-1.000, ball 0.963, 0.887, 0.992, 1.000 (folded: 0.948, 0.808, 0.992, 1.000;
+    0.956, 0.976, 0.992, 1.000 before the rotating frame's logged free samples; every pair
+    of seeds 0-9, four runs on one run: case 1 box 0.989, worst 0.866, ball 0.962, worst
+    0.802; case 2 ball 0.980, worst 0.829; case 3 tool 0.999, worst 0.996, ball 0.981,
+    worst 0.706; folded 0.970, 0.735)."""
     for body, quiet in REGION_BODIES[case]:
         inside = regions_held_out(four_runs(case, train), case, body, quiet)
         assert inside.mean() >= 0.9 and inside.min() >= 0.85, (body, np.round(inside, 3))
