@@ -57,7 +57,7 @@ def test_case1_hand_box_reaches_the_target_with_four_runs(train):
     0.963, 0.979; seed 1 on 0, 2-4: 0.968, 0.955, 0.963, 1.000 (bench_boundaries.py 10
     case1: every pair of seeds 0-9, mean 0.970, worst pair 0.900, per training seed
     0.956-0.980). Its curves' nodes lie within 0.02 of the box, over its top too (one run:
-    up to 0.086 there, seed 2)."""
+    up to 0.098 there, seed 2)."""
     world = pss.load_problem("case1").make_world(seed=train)
     (b,) = [b for b in four_runs("case1", train).boundaries
             if names(world, b.cause_idx) == ("hand.x", "hand.y")]
