@@ -226,7 +226,15 @@ Decisions where the paper is silent:
   nodes up to 0.05 off); the logged samples cost 0.3 points but put seed 4's nodes
   within 3 mm (0.029 without); all logged free samples, not only those near a
   contact (0.893, a node 0.11 off on seed 2), or points along every free step of the
-  hand as more +1 samples (0.894).
+  hand as more +1 samples (0.894). On four runs (the problem files' schedule; seeds 0–9,
+  each on the nine others' one-run B_ij, 0.954, worst pair 0.868): σ_s chosen by CV
+  between 1 and ½ × the data scale (½ wins on every seed) 0.958, worst pair 0.903 (seed
+  1 on seeds 0, 2–4 0.928 → 0.945), but F = 0 bulges between the samples and the curve
+  nodes lie up to 0.066, 0.131, 0.086 off on seeds 4–6 (within 0.042 at 1 ×); between 1
+  and 0.7 ×, 0.959 and nodes 0.024–0.051 off on seeds 4–6. The logged free samples within
+  1 × rather than 0.4 × the data scale of a contact (2.5 × as many) leave F as it is, to
+  4 digits: none comes within the margin; where nodes lie off (seeds 5, 6: 0.033, 0.042,
+  over the handle's top) the hand was never logged within 2–8 cm.
 - Model selection by ``folds``-fold cross-validation on B_ij itself, folds by event index
   (event e in fold e mod ``folds``; both samples of an event in one fold). Candidates:
   the paper's kernel on x with σ_s = sqrt(tr Cov(B_ij)) (the data scale, the RMS
@@ -989,7 +997,9 @@ def fit_boundaries(log: ExplorationLog | np.ndarray, modes: ModeStructure, *,
     min_level_events : int
         Events within ``level_width`` / 2 needed to make a level.
     n_nodes : int
-        L, nodes per curve (Eq. 3.18; the paper uses 8–9).
+        L, nodes per curve (Eq. 3.18; the paper uses 8–9). A dim y^(k) = 2 contour that
+        cuts across the F = 0 line traced through the contacts gets (L − 1) m + 1, m = 2
+        or 4 (see the module notes).
     alpha_ext, alpha_int : float
         α_ext, α_int of the contour energy (Eq. 3.26).
     contour_solver : str
