@@ -266,6 +266,46 @@ def test_a_contour_that_leaves_the_traced_line_is_replaced(monkeypatch):
         module._curve(*args[:-1], True)
 
 
+def test_a_contour_that_cuts_across_the_traced_line_gets_more_nodes(monkeypatch):
+    """A contour whose interior nodes slid together onto one part of the traced F = 0
+    line (its ends fixed, the internal energy favours a short curve) is fitted again with
+    (L - 1) m + 1 nodes, m = 2, 4; the traced polyline if it still cuts across."""
+    import pss_opt.learn.boundary as module
+
+    b = learned("case2")[0]
+    level = b.levels[0]
+    samples = b.after[np.linalg.norm(b.after[:, 2:] - level, axis=1) < 0.05, :2]
+    args = (b.svm.slice(level), samples, level, 9, 1.0, 0.3, "sqp", 0.2, False)
+    good = module._curve(*args)
+    assert isinstance(good, pss.opt.BoundaryCurve) and len(good.nodes) == 9
+    real, sizes = module.fit_contour, []
+
+    def folded(svm, fixed, nodes0, **k):
+        sizes.append(len(nodes0))
+        if len(nodes0) > fold_below:
+            return real(svm, fixed, nodes0, **k)
+        nodes = np.array(nodes0)  # every interior node at the second: on the traced line,
+        nodes[2:-1] = nodes[1]  # but the curve skips most of it
+        return module.BoundaryCurve(nodes, good.fixed, 0.0, 0.0, 0.0, good.info)
+
+    monkeypatch.setattr(module, "fit_contour", folded)
+    fold_below = 9
+    again = module._curve(*args)
+    assert sizes == [9, 17] and isinstance(again, pss.opt.BoundaryCurve)
+    assert len(again.nodes) == 17
+    np.testing.assert_allclose(again.z(np.arange(0.0, 17.0, 2.0)), good.nodes, atol=0.01)
+    sizes.clear()
+    fold_below = 33
+    with pytest.warns(BoundaryWarning, match="still cuts across"):
+        fallback = module._curve(*args)
+    assert sizes == [9, 17, 33] and isinstance(fallback, PolylineCurve)
+    assert len(fallback.nodes) == 33
+    x = np.hstack([fallback.nodes, np.broadcast_to(level, (33, 2))])
+    assert np.max(np.abs(b.value(x)) / np.linalg.norm(b.gradient(x), axis=1)) < 0.01
+    with pytest.raises(InvalidInputError, match="still cuts across"):
+        module._curve(*args[:-1], True)
+
+
 def test_case1_contact_samples_lie_on_the_surface():
     """B^1 holds samples in contact: an onset's first, a break's last sure one (t - 2)."""
     world = babble("case1", 0)[0]
