@@ -375,10 +375,14 @@ Decisions where the paper is silent:
     can follow, the interior nodes slid to one place on F = 0: on case 3's four runs the
     traced line runs all around the L (1.4–2.0 m, round its corners and the handle's end),
     and every seed's 9-node curve folded onto the hook's corner, 12–57 cm of the line
-    (the handle's faces, which most contacts touch) far from it, the contacts at its
-    level 15–28 cm from it at the median; with 17 nodes each follows the L, every contact
-    within 1.4 cm. Measured (the cached logs of case 3's seeds 0–9 refitted): the hand →
-    L nodes off the L (now spread over all its faces), largest per seed, four runs
+    (the handle's faces, which most contacts touch) far from it: of the contacts at its
+    level (carried to it) a twentieth lay 12–45 cm or further from it. With 17 nodes each
+    follows its line, that twentieth within 8 mm and every contact within 1.9 cm on 7 of
+    10 seeds (seeds 6, 9: 2.8 and 3.2 cm), but for seed 4, whose F = 0 splits into two
+    lines where the hook meets the handle: its curve follows the handle's, the one nearest
+    to most contacts, and the hook's contacts lie 26–29 cm off. Measured (the cached logs
+    of case 3's seeds 0–9 refitted): the hand → L nodes off the L (now spread over all
+    its faces), largest per seed, four runs
     0.018, 0.019, 0.032, 0.014, 0.012, 0.032, 0.014, 0.012, 0.006, 0.013 → 0.009, 0.009,
     0.011, 0.012, 0.015, 0.033, 0.042, 0.012, 0.007, 0.012 (seeds 5 and 6: F = 0 bulges
     3–4 cm over the handle's top where few samples lie); one run (6 of 10 seeds now with
