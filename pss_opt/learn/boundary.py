@@ -1709,9 +1709,7 @@ def _contour(svm, chain, nodes0, level, alpha_ext, alpha_int, contour_solver, sc
     traced F = 0 line ``chain``, with (L − 1) m + 1 nodes, m in :data:`_CONTOUR_SUBDIVIDE`,
     while it cuts across part of that line (see the module notes)."""
     for m in _CONTOUR_SUBDIVIDE:
-        nodes = nodes0 if m == 1 else _respace(chain, (len(nodes0) - 1) * m + 1)
-        if flip and m > 1:
-            nodes = nodes[::-1]
+        nodes = _subdivided(chain, nodes0, m, flip)
         try:
             curve = fit_contour(svm, level, nodes, alpha_ext=alpha_ext, alpha_int=alpha_int,
                                 solver=contour_solver)
@@ -1759,9 +1757,7 @@ def _dense_polyline(svm, chain, nodes0, level, scale, *, flip: bool) -> Polyline
     """
     best = None
     for m in _SUBDIVIDE:
-        nodes = nodes0 if m == 1 else _respace(chain, (len(nodes0) - 1) * m + 1)
-        if flip and m > 1:
-            nodes = nodes[::-1]
+        nodes = _subdivided(chain, nodes0, m, flip)
         projected = _project(svm, nodes, level, scale, _NODE_REACH)
         if len(projected) < 2:
             if best is None:
@@ -1883,6 +1879,15 @@ def _polyline_distance(points: np.ndarray, chain: np.ndarray) -> np.ndarray:
     rel = points[:, None, :] - a[None]  # (n, m-1, d)
     t = np.clip((rel * seg).sum(-1) / np.maximum((seg * seg).sum(-1), 1e-300), 0.0, 1.0)
     return np.sqrt(((rel - t[..., None] * seg) ** 2).sum(-1).min(axis=1))
+
+
+def _subdivided(chain: np.ndarray, nodes0: np.ndarray, m: int, flip: bool) -> np.ndarray:
+    """``nodes0`` (L nodes along ``chain``, reversed if ``flip``) with (L − 1) m + 1 nodes:
+    the chain respaced, in the same direction (m = 1: ``nodes0`` itself)."""
+    if m == 1:
+        return nodes0
+    nodes = _respace(chain, (len(nodes0) - 1) * m + 1)
+    return nodes[::-1] if flip else nodes
 
 
 def _respace(chain: np.ndarray, n_nodes: int) -> np.ndarray:
